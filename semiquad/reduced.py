@@ -1,0 +1,416 @@
+"""The reduced alpha-beta-gamma dynamics of a constraint set (thesis sections 1.2, 1.2.1, 4.2).
+
+With q = Phi(theta) substituted into eq. (4), the unactuated first row gives eq. (12)
+
+    alpha(theta) ddtheta + beta(theta) dtheta^2 + gamma(theta) = 0,
+    alpha = e1' M(Phi) Phi',  beta = e1' (M(Phi) Phi'' + C(Phi, Phi') Phi'),  gamma = e1' G(Phi),
+
+and the actuated rows give the nominal torques of eq. (13). Two independent ways to solve eq. (12):
+
+* :func:`integrate`: time integration (scipy ``solve_ivp``) with the model evaluated exactly at every
+  step, and terminal events (turning point, switching surface, touchdown, alpha = 0, joint range and
+  speed limits).
+* :class:`PhaseIntegrals` / :func:`half_swing`: the closed form of eqs. (21)-(22) for Y = dtheta^2,
+  solved as the errata give it, Y(theta) = exp(-A(theta)) [Y0 + int_{theta0}^{theta} exp(A(s)) b(s) ds]
+  with A(theta) = int_{theta0}^{theta} a, a = 2 beta / alpha, b = -2 gamma / alpha, and the time by the
+  quadrature t = int dtheta / sqrt(Y). This is what the studio uses on every edit.
+
+The general integral of eq. (20) is I = dtheta^2 - Y(theta; theta0, dtheta0) (:func:`general_integral`).
+Units: theta [rad], dtheta [rad/s], t [s].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+from scipy.optimize import brentq
+
+from semiquad.constraints import ConstraintSet
+from semiquad.errors import SemiQuadError
+from semiquad.robot import Robot
+
+
+class ReducedDynamicsError(SemiQuadError, RuntimeError):
+    """The reduced dynamics cannot be solved as asked (singular alpha, no motion, blow-up)."""
+
+
+class Coefficients(NamedTuple):
+    """alpha, beta, gamma of eqs. (12)-(13) for every row: shape (..., n); row 0 is eq. (12)."""
+
+    alpha: NDArray[np.float64]
+    beta: NDArray[np.float64]
+    gamma: NDArray[np.float64]
+
+
+def coefficients(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike) -> Coefficients:
+    """alpha_i, beta_i, gamma_i of eqs. (12)-(13), vectorized over theta, each shape (..., n)."""
+    if cs.n != robot.n:
+        raise ReducedDynamicsError(
+            f"constraint set {cs.name!r} has {cs.n} coordinates, the robot {robot.n}"
+        )
+    theta = np.asarray(theta, dtype=float)
+    q = cs.q(theta)
+    d1 = cs.dq_dtheta(theta)
+    d2 = cs.d2q_dtheta2(theta)
+    M = robot.mass_matrix(q)
+    C = robot.coriolis(q, d1)
+    alpha = np.einsum("...ij,...j->...i", M, d1)
+    beta = np.einsum("...ij,...j->...i", M, d2) + np.einsum("...ij,...j->...i", C, d1)
+    gamma = robot.gravity(q)
+    return Coefficients(alpha, beta, gamma)
+
+
+def abg(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike):
+    """alpha(theta), beta(theta), gamma(theta) of eq. (12), each shape theta.shape."""
+    c = coefficients(robot, cs, theta)
+    return c.alpha[..., 0], c.beta[..., 0], c.gamma[..., 0]
+
+
+def acceleration(robot: Robot, cs: ConstraintSet, theta, dtheta) -> NDArray[np.float64]:
+    """ddtheta from eq. (12): -(beta dtheta^2 + gamma) / alpha."""
+    a, b, g = abg(robot, cs, theta)
+    return -(b * np.asarray(dtheta) ** 2 + g) / a
+
+
+# --- equilibria, eq. (35) -----------------------------------------------------------------------
+
+
+class Equilibrium(NamedTuple):
+    theta: float
+    stable: bool  # d/dtheta (gamma / alpha) > 0, eq. (35)
+    slope: float  # d/dtheta (gamma / alpha) at theta
+
+
+def equilibria(robot: Robot, cs: ConstraintSet, lo: float, hi: float, *, points: int = 801) -> list[Equilibrium]:
+    """Zeros of gamma in [lo, hi] and their stability by eq. (35)."""
+    th = np.linspace(lo, hi, points)
+    _, _, g = abg(robot, cs, th)
+    out = []
+    for k in np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) <= 0):
+        if g[k] == 0 and k > 0 and g[k - 1] == 0:
+            continue
+        t0 = brentq(lambda t: float(abg(robot, cs, t)[2]), th[k], th[k + 1]) if g[k] != g[k + 1] else th[k]
+        h = 1e-6
+        ga = lambda t: float(abg(robot, cs, t)[2] / abg(robot, cs, t)[0])  # noqa: E731
+        slope = (ga(t0 + h) - ga(t0 - h)) / (2 * h)
+        out.append(Equilibrium(float(t0), bool(slope > 0), float(slope)))
+    return out
+
+
+# --- closed form, eqs. (20)-(22) ------------------------------------------------------------------
+
+
+class PhaseIntegrals:
+    """A(theta) and F(theta) = int exp(A) b on an interval, as exact antiderivatives of cubic splines.
+
+    Y(theta; Y0) = exp(-A(theta)) (Y0 + F(theta)) solves eq. (21) with Y(theta0) = Y0.
+    The splines interpolate a and b sampled every ``step`` rad; their error is O(step^4).
+    """
+
+    def __init__(self, robot: Robot, cs: ConstraintSet, theta0: float, lo: float, hi: float, step: float = 1e-3):
+        lo, hi = min(lo, theta0), max(hi, theta0)
+        n = max(8, int(math.ceil((hi - lo) / step)) + 1)
+        th = np.linspace(lo, hi, n)
+        al, be, ga = abg(robot, cs, th)
+        self.theta = th
+        self.alpha, self.beta, self.gamma = al, be, ga
+        self.theta0 = float(theta0)
+        sign = np.sign(al)
+        if np.any(sign != sign[0]) or np.any(al == 0):
+            k = int(np.flatnonzero((sign != sign[0]) | (al == 0))[0])
+            self.singular_theta: float | None = float(_crossing(th, al, k))
+        else:
+            self.singular_theta = None
+        a = 2 * be / al
+        b = -2 * ga / al
+        A = CubicSpline(th, a).antiderivative()
+        self._A = lambda t: A(t) - A(self.theta0)
+        eb = CubicSpline(th, np.exp(self._A(th)) * b).antiderivative()
+        self._F = lambda t: eb(t) - eb(self.theta0)
+
+    def A(self, theta):
+        return self._A(np.asarray(theta, dtype=float))
+
+    def Y(self, theta, Y0: float = 0.0):
+        """dtheta^2 along the solution through (theta0, sqrt(Y0)), eq. (22) corrected."""
+        theta = np.asarray(theta, dtype=float)
+        return np.exp(-self._A(theta)) * (Y0 + self._F(theta))
+
+
+def _crossing(x, y, k):
+    """Linear estimate of where y changes sign between samples k-1 and k (or at k)."""
+    if k == 0 or y[k] == 0:
+        return x[k]
+    return x[k - 1] - y[k - 1] * (x[k] - x[k - 1]) / (y[k] - y[k - 1])
+
+
+def general_integral(
+    robot: Robot, cs: ConstraintSet, theta, dtheta, theta0: float, dtheta0: float, *, step: float = 1e-3
+) -> NDArray[np.float64]:
+    """The general integral of eq. (20), I(theta, dtheta; theta0, dtheta0), vectorized.
+
+    I = dtheta^2 - exp(-A(theta)) dtheta0^2 + int_{theta0}^{theta} exp(-int_s^theta a) (2 gamma / alpha)(s) ds,
+    zero along every solution of eq. (12) through (theta0, dtheta0).
+    """
+    theta = np.asarray(theta, dtype=float)
+    lo, hi = float(np.min(theta)), float(np.max(theta))
+    pi_ = PhaseIntegrals(robot, cs, theta0, lo - step, hi + step, step)
+    if pi_.singular_theta is not None:
+        raise ReducedDynamicsError(f"alpha(theta) vanishes at theta = {pi_.singular_theta:.6f} rad")
+    return np.asarray(dtheta, dtype=float) ** 2 - pi_.Y(theta, dtheta0**2)
+
+
+@dataclass(frozen=True)
+class HalfSwing:
+    """The motion from (theta0, dtheta0) to its turning point (or another end), by the closed form.
+
+    ``t, theta, dtheta, ddtheta`` are samples (shape (k,)) from the start to ``theta_end``; ``end`` says
+    why it ends: 'turning' (dtheta = 0 at theta_end, the half period is ``duration``), 'touchdown',
+    'switch' (theta reached ``theta_switch``) or 'range' (no turning point within the searched range:
+    no oscillation).
+    """
+
+    theta0: float
+    dtheta0: float
+    direction: int
+    theta_end: float
+    duration: float
+    end: Literal["turning", "touchdown", "switch", "range"]
+    t: NDArray[np.float64] = field(repr=False)
+    theta: NDArray[np.float64] = field(repr=False)
+    dtheta: NDArray[np.float64] = field(repr=False)
+    ddtheta: NDArray[np.float64] = field(repr=False)
+
+    @property
+    def period(self) -> float:
+        """Full period of the rocking motion from rest (2 x the half swing), only for end == 'turning'."""
+        if self.end != "turning" or self.dtheta0 != 0:
+            raise ReducedDynamicsError(f"no closed oscillation from rest: the swing ended by {self.end!r}")
+        return 2.0 * self.duration
+
+
+def half_swing(
+    robot: Robot,
+    cs: ConstraintSet,
+    theta0: float,
+    dtheta0: float = 0.0,
+    *,
+    search: float = 0.6,
+    theta_switch: float | None = None,
+    stop_at_touchdown: bool = False,
+    step: float = 1e-3,
+    samples: int = 201,
+    quad_nodes: int = 48,
+) -> HalfSwing:
+    """Solve eq. (12) from (theta0, dtheta0) to its turning point in closed form (eqs. 21-22).
+
+    Args:
+        search: how far from theta0 [rad] to look for the turning point.
+        theta_switch: stop earlier where theta reaches this value (a switching surface theta = theta_s).
+        stop_at_touchdown: stop where the swing foot reaches the ground moving down.
+        step: spline sampling of a, b [rad]; samples: output samples; quad_nodes: Gauss nodes for T.
+
+    Raises:
+        ReducedDynamicsError: alpha vanishes on the way (naming theta), or the state does not move.
+    """
+    theta0 = float(theta0)
+    dtheta0 = float(dtheta0)
+    if dtheta0 != 0:
+        direction = int(np.sign(dtheta0))
+    else:
+        ddth0 = float(acceleration(robot, cs, theta0, 0.0))
+        if abs(ddth0) < 1e-12:
+            raise ReducedDynamicsError(f"theta0 = {theta0:.6f} rad is an equilibrium (gamma = 0): no motion")
+        direction = 1 if ddth0 > 0 else -1
+    far = theta0 + direction * search
+    if theta_switch is not None and (theta_switch - theta0) * direction > 0:
+        far = theta_switch if abs(theta_switch - theta0) < search else far
+    pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far), max(theta0, far), step)
+    Y0 = dtheta0**2
+    grid = pint.theta if direction > 0 else pint.theta[::-1]
+    grid = grid[(grid - theta0) * direction >= 0]
+    Yg = pint.Y(grid, Y0)
+    end: str = "range"
+    theta_end = float(grid[-1])
+    # first sign change of Y after the start: the turning point
+    neg = np.flatnonzero(Yg[1:] <= 0)
+    if neg.size:
+        k = int(neg[0]) + 1
+        theta_end = brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k]) if Yg[k] < 0 else float(grid[k])
+        end = "turning"
+    if pint.singular_theta is not None and (pint.singular_theta - theta_end) * direction < 0:
+        raise ReducedDynamicsError(
+            f"alpha(theta) vanishes at theta = {pint.singular_theta:.6f} rad before the motion ends: "
+            "the constraint set is singular there"
+        )
+    if theta_switch is not None and (theta_switch - theta0) * direction > 0 and (theta_end - theta_switch) * direction >= 0:
+        theta_end, end = float(theta_switch), "switch"
+    if stop_at_touchdown:
+        td = _touchdown_theta(robot, cs, grid, theta_end, direction)
+        if td is not None:
+            theta_end, end = td, "touchdown"
+    if abs(theta_end - theta0) < 1e-12:
+        raise ReducedDynamicsError(f"no motion from theta0 = {theta0:.6f} rad")
+    # time by quadrature in phi: theta = theta0 + (theta_end - theta0) (1 - cos phi) / 2 removes the
+    # 1/sqrt(Y) singularities at both ends for a rest-to-rest swing.
+    span = theta_end - theta0
+    phi_max = math.pi if end == "turning" else math.pi / 2 * 2  # the whole map
+    x, w = np.polynomial.legendre.leggauss(quad_nodes)
+    phi = (x + 1) * phi_max / 2
+    duration = float(np.sum(w * _dt_dphi(pint, theta0, span, phi, Y0, end)) * phi_max / 2)
+    # samples, uniform in phi; cumulative time by Gauss-Legendre on each sub-interval
+    ph = np.linspace(0.0, phi_max, samples)
+    th = _theta_of_phi(theta0, span, ph, end)
+    xs, ws = np.polynomial.legendre.leggauss(8)
+    t = np.zeros(samples)
+    for i in range(1, samples):
+        mid = (ph[i] + ph[i - 1]) / 2
+        half = (ph[i] - ph[i - 1]) / 2
+        t[i] = t[i - 1] + half * np.sum(ws * _dt_dphi(pint, theta0, span, mid + half * xs, Y0, end))
+    Y = np.clip(pint.Y(th, Y0), 0.0, None)
+    if end == "turning":
+        Y[-1] = 0.0
+    dth = direction * np.sqrt(Y)
+    ddth = acceleration(robot, cs, th, dth)
+    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth)
+
+
+def _theta_of_phi(theta0, span, phi, end):
+    if end == "turning":
+        return theta0 + span * (1 - np.cos(phi)) / 2
+    # open end: theta = theta0 + span * sin(phi/2)^2 mapped on [0, pi] only near theta0 singular;
+    # for a start with Y0 > 0 nothing is singular at theta0 either: use the same map on [0, pi].
+    return theta0 + span * (1 - np.cos(phi)) / 2
+
+
+def _dt_dphi(pint, theta0, span, phi, Y0, end):
+    th = _theta_of_phi(theta0, span, phi, end)
+    dth_dphi = span * np.sin(phi) / 2
+    Y = pint.Y(th, Y0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.abs(dth_dphi) / np.sqrt(np.clip(Y, 1e-300, None))
+    return np.where(np.abs(dth_dphi) > 0, r, 0.0)
+
+
+def _touchdown_theta(robot, cs, grid, theta_end, direction):
+    """First theta (in the direction of motion) where the swing foot comes down to y = 0."""
+    sel = grid[(grid - theta_end) * direction <= 0]
+    if sel.size < 3:
+        return None
+    y = robot.swing_foot(cs.q(sel))[:, 1]
+    # skip the start if the foot begins on the ground: look for a crossing from above to below
+    above = y > 1e-9
+    for k in range(1, len(sel)):
+        if above[k - 1] and y[k] <= 0:
+            f = lambda t: float(robot.swing_foot(cs.q(t))[1])  # noqa: E731
+            return float(brentq(f, sel[k - 1], sel[k])) if y[k] < 0 else float(sel[k])
+    return None
+
+
+# --- time integration -------------------------------------------------------------------------------
+
+EventName = Literal["turning", "switch", "touchdown", "joint_range", "speed", "singular"]
+
+
+@dataclass(frozen=True)
+class ReducedMotion:
+    """A time-domain solution of eq. (12): samples ``t, theta, dtheta`` (shape (k,)) and how it ended."""
+
+    t: NDArray[np.float64] = field(repr=False)
+    theta: NDArray[np.float64] = field(repr=False)
+    dtheta: NDArray[np.float64] = field(repr=False)
+    end: str
+    events: dict[str, list[float]]  # event name -> times at which it fired
+    message: str = ""
+
+
+def integrate(
+    robot: Robot,
+    cs: ConstraintSet,
+    theta0: float,
+    dtheta0: float = 0.0,
+    *,
+    t_max: float = 10.0,
+    stop_at: tuple[EventName, ...] = ("turning",),
+    turning_count: int = 1,
+    theta_switch: float | None = None,
+    disturbance=None,
+    rtol: float = 1e-11,
+    atol: float = 1e-12,
+    max_step: float = np.inf,
+) -> ReducedMotion:
+    """Integrate eq. (12) in time with the model evaluated exactly at every step.
+
+    Args:
+        stop_at: terminal events among 'turning' (dtheta = 0; the ``turning_count``-th stops),
+            'switch' (theta = theta_switch), 'touchdown' (swing foot y = 0 moving down), 'joint_range',
+            'speed' (robot limits). alpha = 0 always stops, with a diagnostic naming theta.
+        disturbance: optional ``f(t, theta, dtheta) -> torque`` [N m] added on the unactuated row,
+            alpha ddtheta + beta dtheta^2 + gamma = disturbance (to test that I then drifts).
+    """
+    lim = robot.params.limits
+
+    def rhs(t, x):
+        th, dth = x
+        a, b, g = abg(robot, cs, th)
+        d = 0.0 if disturbance is None else float(disturbance(t, th, dth))
+        return [dth, float((d - b * dth * dth - g) / a)]
+
+    def event(name, fun, terminal, direction=0):
+        fun.terminal = terminal
+        fun.direction = direction
+        fun.__name__ = name
+        return fun
+
+    evs = [
+        event("turning", lambda t, x: x[1], turning_count if "turning" in stop_at else False),
+        event("singular", lambda t, x: float(abg(robot, cs, x[0])[0]), True),
+        event("touchdown", lambda t, x: float(robot.swing_foot(cs.q(x[0]))[1]), "touchdown" in stop_at, -1),
+    ]
+    if theta_switch is not None:
+        evs.append(event("switch", lambda t, x: x[0] - theta_switch, "switch" in stop_at))
+    if lim.q_min is not None and lim.q_max is not None:
+        def joint_margin(t, x):
+            q = cs.q(x[0])
+            return float(np.min(np.minimum(q - lim.q_min, lim.q_max - q)))
+
+        evs.append(event("joint_range", joint_margin, "joint_range" in stop_at, -1))
+    if lim.dq_max is not None:
+        def speed_margin(t, x):
+            return float(np.min(lim.dq_max - np.abs(cs.dq_dtheta(x[0]) * x[1])))
+
+        evs.append(event("speed", speed_margin, "speed" in stop_at, -1))
+
+    # From rest, start a hair later on the Taylor expansion so that dtheta = 0 at t = 0 is not taken
+    # for a turning point (error O(eps^3)).
+    t0, x0 = 0.0, [float(theta0), float(dtheta0)]
+    if dtheta0 == 0.0:
+        eps = 1e-7
+        dd = rhs(0.0, x0)[1]
+        t0, x0 = eps, [x0[0] + 0.5 * dd * eps * eps, dd * eps]
+    sol = solve_ivp(rhs, (t0, t_max), x0, method="DOP853", rtol=rtol, atol=atol, events=evs,
+                    max_step=max_step)
+    if sol.status == -1:
+        raise ReducedDynamicsError(f"integration failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+    fired = {e.__name__: [float(v) for v in te] for e, te in zip(evs, sol.t_events)}
+    end = "t_max"
+    if sol.status == 1:
+        for e, te in zip(evs, sol.t_events):
+            if e.terminal and len(te) >= int(e.terminal):
+                end = e.__name__
+        if end == "singular":
+            raise ReducedDynamicsError(
+                f"alpha(theta) vanishes at theta = {sol.y[0, -1]:.6f} rad (t = {sol.t[-1]:.4f} s): "
+                "the constraint set is singular there"
+            )
+    t = np.concatenate([[0.0], sol.t]) if t0 > 0 else sol.t
+    th = np.concatenate([[float(theta0)], sol.y[0]]) if t0 > 0 else sol.y[0]
+    dth = np.concatenate([[0.0], sol.y[1]]) if t0 > 0 else sol.y[1]
+    return ReducedMotion(t, th, dth, end, fired)

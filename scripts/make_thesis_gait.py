@@ -1,0 +1,13 @@
+"""Regenerate assets/gaits/thesis_balanced.json from semiquad.gait.thesis_balanced_gait().
+
+Run: python scripts/make_thesis_gait.py
+"""
+
+from semiquad.gait import thesis_balanced_gait
+from semiquad.gaitfile import DEFAULT_GAIT, GaitDocument, file_sha256, save_gait
+from semiquad.params import DEFAULT_ROBOT
+
+if __name__ == "__main__":
+    doc = GaitDocument(thesis_balanced_gait(), "../robots/semiquad.toml", file_sha256(DEFAULT_ROBOT))
+    save_gait(doc, DEFAULT_GAIT)
+    print(f"wrote {DEFAULT_GAIT}")

@@ -188,11 +188,14 @@ def polynomial_constraints(coeffs, *, phase: Literal["q1", "general"] = "q1", na
 
 
 def _compose_affine(row: NDArray[np.float64], a: float, b: float) -> NDArray[np.float64]:
-    """Coefficients of p(a x + b) for p given highest power first."""
-    out = np.zeros(len(row))
-    for ck in row:  # Horner's scheme on polynomials
-        out = np.polyadd(np.polymul(out, [a, b]), [ck])
-    return np.asarray(out)[-len(row) :]
+    """Coefficients of p(a x + b) for p given highest power first (same length)."""
+    deg = len(row) - 1
+    out = np.zeros(deg + 1)  # lowest power first while accumulating
+    power = np.array([1.0])  # (a x + b)^k, lowest power first
+    for k in range(deg + 1):
+        out[: len(power)] += row[deg - k] * power
+        power = np.convolve(power, [b, a])
+    return out[::-1]
 
 
 def mirror(cs: ConstraintSet, *, name: str | None = None) -> ConstraintSet:

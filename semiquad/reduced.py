@@ -96,7 +96,7 @@ def equilibria(robot: Robot, cs: ConstraintSet, lo: float, hi: float, *, points:
     for k in np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) <= 0):
         if g[k] == 0 and k > 0 and g[k - 1] == 0:
             continue
-        t0 = brentq(lambda t: float(abg(robot, cs, t)[2]), th[k], th[k + 1]) if g[k] != g[k + 1] else th[k]
+        t0 = brentq(lambda t: float(abg(robot, cs, t)[2]), th[k], th[k + 1], xtol=1e-15) if g[k] != g[k + 1] else th[k]
         h = 1e-6
         ga = lambda t: float(abg(robot, cs, t)[2] / abg(robot, cs, t)[0])  # noqa: E731
         slope = (ga(t0 + h) - ga(t0 - h)) / (2 * h)
@@ -119,21 +119,33 @@ class PhaseIntegrals:
         n = max(8, int(math.ceil((hi - lo) / step)) + 1)
         th = np.linspace(lo, hi, n)
         al, be, ga = abg(robot, cs, th)
+        self.theta0 = float(theta0)
+        # alpha changing sign, or nearly vanishing, makes eq. (12) singular: keep the stretch around
+        # theta0 free of it and remember where it ends (singular_below / singular_above)
+        bad = (np.abs(al) < 1e-6 * np.max(np.abs(al))) | (np.sign(al) != np.sign(al[int(np.argmin(np.abs(th - theta0)))]))
+        i0 = int(np.argmin(np.abs(th - theta0)))
+        if bad[i0]:
+            raise ReducedDynamicsError(f"alpha(theta) vanishes at theta = {theta0:.6f} rad (the start)")
+        left = np.flatnonzero(bad[:i0])
+        right = np.flatnonzero(bad[i0:]) + i0
+        self.singular_below = float(_crossing(th, al, int(left[-1]) + 1)) if left.size else None
+        self.singular_above = float(_crossing(th, al, int(right[0]))) if right.size else None
+        keep = slice(int(left[-1]) + 1 if left.size else 0, int(right[0]) if right.size else len(th))
+        th, al, be, ga = th[keep], al[keep], be[keep], ga[keep]
+        if th.size < 4:
+            raise ReducedDynamicsError(f"alpha(theta) vanishes within {step:g} rad of theta0 = {theta0:.6f} rad")
         self.theta = th
         self.alpha, self.beta, self.gamma = al, be, ga
-        self.theta0 = float(theta0)
-        sign = np.sign(al)
-        if np.any(sign != sign[0]) or np.any(al == 0):
-            k = int(np.flatnonzero((sign != sign[0]) | (al == 0))[0])
-            self.singular_theta: float | None = float(_crossing(th, al, k))
-        else:
-            self.singular_theta = None
         a = 2 * be / al
         b = -2 * ga / al
         A = CubicSpline(th, a).antiderivative()
         self._A = lambda t: A(t) - A(self.theta0)
         eb = CubicSpline(th, np.exp(self._A(th)) * b).antiderivative()
         self._F = lambda t: eb(t) - eb(self.theta0)
+
+    def singular_ahead(self, direction: int) -> float | None:
+        """Where alpha vanishes next when moving in ``direction`` (+1 / -1), if inside the interval."""
+        return self.singular_above if direction > 0 else self.singular_below
 
     def A(self, theta):
         return self._A(np.asarray(theta, dtype=float))
@@ -162,8 +174,9 @@ def general_integral(
     theta = np.asarray(theta, dtype=float)
     lo, hi = float(np.min(theta)), float(np.max(theta))
     pi_ = PhaseIntegrals(robot, cs, theta0, lo - step, hi + step, step)
-    if pi_.singular_theta is not None:
-        raise ReducedDynamicsError(f"alpha(theta) vanishes at theta = {pi_.singular_theta:.6f} rad")
+    for s in (pi_.singular_below, pi_.singular_above):
+        if s is not None:
+            raise ReducedDynamicsError(f"alpha(theta) vanishes at theta = {s:.6f} rad")
     return np.asarray(dtheta, dtype=float) ** 2 - pi_.Y(theta, dtheta0**2)
 
 
@@ -226,7 +239,7 @@ def half_swing(
         direction = int(np.sign(dtheta0))
     else:
         ddth0 = float(acceleration(robot, cs, theta0, 0.0))
-        if abs(ddth0) < 1e-12:
+        if abs(ddth0) < 1e-9:
             raise ReducedDynamicsError(f"theta0 = {theta0:.6f} rad is an equilibrium (gamma = 0): no motion")
         direction = 1 if ddth0 > 0 else -1
     far = theta0 + direction * search
@@ -245,9 +258,10 @@ def half_swing(
         k = int(neg[0]) + 1
         theta_end = brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k]) if Yg[k] < 0 else float(grid[k])
         end = "turning"
-    if pint.singular_theta is not None and (pint.singular_theta - theta_end) * direction < 0:
+    singular = pint.singular_ahead(direction)
+    if singular is not None and end != "turning":
         raise ReducedDynamicsError(
-            f"alpha(theta) vanishes at theta = {pint.singular_theta:.6f} rad before the motion ends: "
+            f"alpha(theta) vanishes at theta = {singular:.6f} rad before the motion ends: "
             "the constraint set is singular there"
         )
     if theta_switch is not None and (theta_switch - theta0) * direction > 0 and (theta_end - theta_switch) * direction >= 0:
@@ -356,6 +370,7 @@ def integrate(
             alpha ddtheta + beta dtheta^2 + gamma = disturbance (to test that I then drifts).
     """
     lim = robot.params.limits
+    alpha0 = abs(float(abg(robot, cs, theta0)[0]))
 
     def rhs(t, x):
         th, dth = x
@@ -371,7 +386,9 @@ def integrate(
 
     evs = [
         event("turning", lambda t, x: x[1], turning_count if "turning" in stop_at else False),
-        event("singular", lambda t, x: float(abg(robot, cs, x[0])[0]), True),
+        # alpha shrinking to 1e-4 of its start value: ddtheta blows up long before alpha = 0 is
+        # reached, so stop there rather than let the step size collapse
+        event("singular", lambda t, x: abs(float(abg(robot, cs, x[0])[0])) - 1e-4 * alpha0, True),
         event("touchdown", lambda t, x: float(robot.swing_foot(cs.q(x[0]))[1]), "touchdown" in stop_at, -1),
     ]
     if theta_switch is not None:
@@ -398,7 +415,9 @@ def integrate(
     sol = solve_ivp(rhs, (t0, t_max), x0, method="DOP853", rtol=rtol, atol=atol, events=evs,
                     max_step=max_step)
     if sol.status == -1:
-        raise ReducedDynamicsError(f"integration failed at t = {sol.t[-1]:.4f} s: {sol.message}")
+        raise ReducedDynamicsError(
+            f"integration failed at t = {sol.t[-1]:.4f} s, theta = {sol.y[0, -1]:.6f} rad: {sol.message}"
+        )
     fired = {e.__name__: [float(v) for v in te] for e, te in zip(evs, sol.t_events)}
     end = "t_max"
     if sol.status == 1:

@@ -1,0 +1,154 @@
+"""Reduced dynamics, eq. (12): two independent solutions, general integral, equilibria, events."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import semiquad as sq
+from semiquad import reduced as rd
+from semiquad.constraints import linear_constraints, polynomial_constraints
+from semiquad.gait import thesis_sets
+
+
+@pytest.fixture(scope="module")
+def sets():
+    return thesis_sets()
+
+
+def test_abg_is_row_one_of_the_full_dynamics(semiquad_robot, sets, rng):
+    """alpha ddtheta + beta dtheta^2 + gamma equals the unactuated row of M ddq + C dq + G."""
+    cs = sets["C1"]
+    th = rng.uniform(2.85, 2.95, 6)
+    dth = rng.uniform(-0.5, 0.5, 6)
+    ddth = rng.uniform(-1, 1, 6)
+    q, dq, ddq = cs.state(th, dth, ddth)
+    full = semiquad_robot.inverse_dynamics(q, dq, ddq)
+    c = rd.coefficients(semiquad_robot, cs, th)
+    np.testing.assert_allclose(c.alpha * ddth[:, None] + c.beta * dth[:, None] ** 2 + c.gamma, full, rtol=1e-10, atol=1e-10)
+
+
+def test_period_two_ways(semiquad_robot, sets):
+    """Closed form (eqs. 21-22 + quadrature) vs time integration: turning point and period to 1e-6."""
+    cs = sets["C1"]
+    sw = rd.half_swing(semiquad_robot, cs, 2.895)
+    assert sw.end == "turning"
+    m = rd.integrate(semiquad_robot, cs, 2.895, 0.0, stop_at=("turning",), turning_count=2)
+    assert m.end == "turning"
+    t_turn = m.events["turning"]
+    assert len(t_turn) == 2
+    T_ivp = t_turn[1]
+    assert abs(T_ivp - sw.period) / sw.period < 1e-6
+    # the first turning point: theta there from a second integration stopping at it
+    m1 = rd.integrate(semiquad_robot, cs, 2.895, 0.0, stop_at=("turning",), turning_count=1)
+    assert abs(m1.theta[-1] - sw.theta_end) < 1e-6
+    assert abs(m1.t[-1] - sw.duration) / sw.duration < 1e-6
+    # returns to rest at theta0 after a full period (rocking along the same path)
+    assert abs(m.theta[-1] - 2.895) < 1e-7
+
+
+def test_polynomial_set_two_ways(semiquad_robot, sets):
+    """A cubic perturbation of C1: still the two methods agree."""
+    c = sets["C1"].coeffs
+    cubic = np.zeros((5, 4))
+    cubic[:, 2:] = c
+    cubic[1:, 0] = [0.5, -0.3, 0.2, 0.1]
+    cubic[1:, 1] = -3 * 2.9 * cubic[1:, 0]  # keep it near C1 around theta = 2.9
+    cubic[1:, 2] += 3 * 2.9**2 * cubic[1:, 0]
+    cubic[1:, 3] -= 2.9**3 * cubic[1:, 0]
+    cs = polynomial_constraints(cubic[1:])
+    sw = rd.half_swing(semiquad_robot, cs, 2.895)
+    if sw.end != "turning":
+        pytest.skip("this cubic does not oscillate on the shipped robot")
+    m = rd.integrate(semiquad_robot, cs, 2.895, stop_at=("turning",), turning_count=1)
+    assert abs(m.t[-1] - sw.duration) / sw.duration < 1e-6
+
+
+def test_general_integral_zero_along_solutions(semiquad_robot, sets, rng):
+    for name in ("C1", "C2"):
+        cs = sets[name]
+        for _ in range(4):
+            th0 = rng.uniform(2.86, 2.93)
+            dth0 = rng.uniform(-0.05, 0.05)
+            m = rd.integrate(semiquad_robot, cs, th0, dth0, t_max=1.5, stop_at=())
+            I = rd.general_integral(semiquad_robot, cs, m.theta, m.dtheta, th0, dth0)
+            scale = max(np.max(m.dtheta**2), 1e-6)
+            assert np.max(np.abs(I)) / scale < 1e-6, (name, th0, dth0)
+
+
+def test_general_integral_grows_under_disturbance(semiquad_robot, sets):
+    cs = sets["C1"]
+    m0 = rd.integrate(semiquad_robot, cs, 2.895, t_max=0.8, stop_at=())
+    m = rd.integrate(semiquad_robot, cs, 2.895, t_max=0.8, stop_at=(), disturbance=lambda t, th, dth: 0.05)
+    I0 = rd.general_integral(semiquad_robot, cs, m0.theta, m0.dtheta, 2.895, 0.0)
+    I = rd.general_integral(semiquad_robot, cs, m.theta, m.dtheta, 2.895, 0.0)
+    scale = np.max(m0.dtheta**2)
+    assert np.max(np.abs(I0)) < 1e-6 * scale
+    assert np.abs(I[-1]) > 1e-2 * scale
+    assert np.abs(I[-1]) > np.abs(I[len(I) // 2])  # it keeps growing
+
+
+def test_equilibria_and_stability(semiquad_robot, sets):
+    cs = sets["C1"]
+    eqs = rd.equilibria(semiquad_robot, cs, 2.85, 2.98)
+    assert eqs, "C1 must have an equilibrium inside its oscillation"
+    sw = rd.half_swing(semiquad_robot, cs, 2.895)
+    inside = [e for e in eqs if 2.895 < e.theta < sw.theta_end]
+    assert len(inside) == 1 and inside[0].stable
+    for e in eqs:
+        _, _, g = rd.abg(semiquad_robot, cs, e.theta)
+        assert abs(g) < 1e-9
+        # eq. (35) by finite differences of gamma/alpha
+        h = 1e-5
+        f = lambda t: rd.abg(semiquad_robot, cs, t)[2] / rd.abg(semiquad_robot, cs, t)[0]  # noqa: E731
+        assert ((f(e.theta + h) - f(e.theta - h)) > 0) == e.stable
+    # released at the equilibrium the robot does not move
+    with pytest.raises(rd.ReducedDynamicsError, match="equilibrium"):
+        rd.half_swing(semiquad_robot, cs, inside[0].theta)
+
+
+def _singular_set(robot, theta_c=1.5, q2_c=0.8):
+    """A line q2 = k (theta - theta_c) + q2_c with alpha = M11 + k M12 = 0 at theta_c."""
+    M = robot.mass_matrix([theta_c, q2_c])
+    k = -M[0, 0] / M[0, 1]
+    return polynomial_constraints([[k, q2_c - k * theta_c]])
+
+
+def test_singular_alpha_is_diagnosed():
+    """A 2-link chain whose constraint makes alpha change sign: both solvers stop naming theta."""
+    from semiquad.params import params_from_dict
+    from conftest import chain_dict
+
+    robot = sq.Robot(params_from_dict(chain_dict(2, seed=4)))
+    for q2_c in np.linspace(0.2, 2.8, 27):  # find a crossing (not a tangency) of alpha = 0
+        cs = _singular_set(robot, q2_c=q2_c)
+        a, _, _ = rd.abg(robot, cs, np.array([1.4, 1.5, 1.6]))
+        if a[0] * a[2] < 0:
+            break
+    assert abs(a[1]) < 1e-12 and a[0] * a[2] < 0
+    # start on the side from which the motion heads for theta_c
+    starts = [th0 for th0 in (1.45, 1.55) if np.sign(rd.acceleration(robot, cs, th0, 0.0)) == np.sign(1.5 - th0)]
+    assert starts
+    import re
+
+    for solve in (lambda: rd.half_swing(robot, cs, starts[0], search=0.2),
+                  lambda: rd.integrate(robot, cs, starts[0], t_max=5.0)):
+        with pytest.raises(rd.ReducedDynamicsError, match=r"alpha\(theta\) vanishes at theta = ") as e:
+            solve()
+        theta = float(re.search(r"theta = ([0-9.]+)", str(e.value)).group(1))
+        assert abs(theta - 1.5) < 1e-3
+
+
+def test_touchdown_and_switch_events(semiquad_robot, sets):
+    cs = sets["C2"]
+    sw1 = rd.half_swing(semiquad_robot, sets["C1"], 2.895)
+    m = rd.integrate(semiquad_robot, cs, sw1.theta_end, stop_at=("switch",), theta_switch=2.85)
+    assert m.end == "switch" and abs(m.theta[-1] - 2.85) < 1e-9
+    sw = rd.half_swing(semiquad_robot, cs, sw1.theta_end, theta_switch=2.85)
+    assert sw.end == "switch" and abs(sw.theta_end - 2.85) < 1e-12
+    assert abs(sw.duration - m.t[-1]) / m.t[-1] < 1e-6
+
+
+def test_wrong_size_set_is_refused(semiquad_robot):
+    with pytest.raises(rd.ReducedDynamicsError, match="has 3 coordinates, the robot 5"):
+        rd.abg(semiquad_robot, polynomial_constraints([[1.0, 0.0], [0.0, 1.0]]), 2.9)

@@ -1,0 +1,218 @@
+"""The periodic orbit of the reduced dynamics that the controller stabilises (thesis sections 4.3, 5).
+
+A constraint set started at rest at theta0 rocks between theta0 and its turning point (section 4.3):
+eq. (12) is solved in closed form (:func:`semiquad.reduced.half_swing`) for the first half period, and
+the second half is the first run backwards in time (theta*(T - t) = theta*(t),
+dtheta*(T - t) = -dtheta*(t)), so the orbit is exactly T-periodic.
+
+What lives here:
+
+* the orbit's samples and its Hermite interpolation theta*(t), dtheta*(t), ddtheta*(t) for any t
+  (wrapped modulo T);
+* Y*(theta) = dtheta*^2 as a function of theta (eqs. 21-22 as the errata give them) and the general
+  integral of eq. (20) relative to the orbit, I(theta, dtheta) = dtheta^2 - Y*(theta);
+* the projection of a state onto the orbit in the (theta, dtheta) plane (:meth:`Orbit.project`), the
+  phase used to schedule the gain.
+
+Turning points: there dtheta* = 0 and theta is not a valid phase (two branches meet), but I stays a
+good transverse coordinate: grad I = (-Y*'(theta), 2 dtheta) = (2 gamma / alpha, 0) is non-zero and
+orthogonal to the orbit's tangent (0, ddtheta*) as long as the turning point is not an equilibrium.
+The projection works in the plane scaled by the orbit's half range in theta and its largest |dtheta|,
+where the orbit is close to a circle: the nearest point is unique everywhere except near its centre.
+
+Units: theta [rad], dtheta [rad/s], t [s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+from scipy.interpolate import CubicHermiteSpline
+
+from semiquad.constraints import ConstraintSet
+from semiquad.reduced import PhaseIntegrals, ReducedDynamicsError, abg, half_swing
+from semiquad.robot import Robot
+
+
+@dataclass(frozen=True, eq=False)
+class Orbit:
+    """A T-periodic rocking orbit of eq. (12), built by :func:`periodic_orbit`.
+
+    Attributes:
+        robot, cs: the model and the constraint set.
+        theta0: the rest point where t = 0 [rad]; theta_turn: the other turning point [rad].
+        period: T [s].
+        t, theta, dtheta, ddtheta: samples over one full period, shape (k,), t[0] = 0, t[-1] = T.
+    """
+
+    robot: Robot
+    cs: ConstraintSet
+    theta0: float
+    theta_turn: float
+    period: float
+    t: NDArray[np.float64] = field(repr=False)
+    theta: NDArray[np.float64] = field(repr=False)
+    dtheta: NDArray[np.float64] = field(repr=False)
+    ddtheta: NDArray[np.float64] = field(repr=False)
+    _integrals: PhaseIntegrals = field(repr=False)
+    _theta_spline: CubicHermiteSpline = field(repr=False)
+    _dtheta_spline: CubicHermiteSpline = field(repr=False)
+    _plane: NDArray[np.float64] = field(repr=False)  # dense samples (m, 2) in the scaled plane
+    _plane_t: NDArray[np.float64] = field(repr=False)
+    theta_range: tuple[float, float] = (0.0, 0.0)  # where Y*(theta) and I are defined [rad]
+
+    # --- the orbit in time ---------------------------------------------------------------------
+
+    def wrap(self, t: npt.ArrayLike) -> NDArray[np.float64]:
+        """t modulo T, in [0, T)."""
+        return np.mod(np.asarray(t, dtype=float), self.period)
+
+    def at(self, t: npt.ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """theta*(t), dtheta*(t), ddtheta*(t), each shape t.shape (t wrapped modulo T)."""
+        s = self.wrap(t)
+        th = self._theta_spline(s)
+        dth = self._dtheta_spline(s)
+        a, b, g = abg(self.robot, self.cs, th)
+        return th, dth, -(b * dth**2 + g) / a
+
+    def state(self, t: npt.ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """q*(t), dq*(t) on the constraint manifold, each shape t.shape + (n,)."""
+        th, dth, _ = self.at(t)
+        return self.cs.state(th, dth)
+
+    # --- the general integral, eq. (20) ---------------------------------------------------------
+
+    def Y(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
+        """Y*(theta) = dtheta*^2 of the orbit as a function of theta (eq. 22 corrected) [rad^2/s^2].
+
+        Negative outside [theta0, theta_turn]; defined on :attr:`theta_range`.
+        """
+        return self._integrals.Y(theta, 0.0)
+
+    def dY(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
+        """dY*/dtheta = -a Y* + b, a = 2 beta / alpha, b = -2 gamma / alpha (eq. 21)."""
+        theta = np.asarray(theta, dtype=float)
+        al, be, ga = abg(self.robot, self.cs, theta)
+        return -(2 * be / al) * self.Y(theta) - 2 * ga / al
+
+    def general_integral(self, theta: npt.ArrayLike, dtheta: npt.ArrayLike) -> NDArray[np.float64]:
+        """I(theta, dtheta) = dtheta^2 - Y*(theta), eq. (20) relative to the orbit [rad^2/s^2].
+
+        Zero on the orbit; positive outside it (a larger swing), negative inside.
+        """
+        return np.asarray(dtheta, dtype=float) ** 2 - self.Y(theta)
+
+    # --- projection onto the orbit ---------------------------------------------------------------
+
+    @property
+    def scale(self) -> tuple[float, float, float]:
+        """(theta_centre [rad], theta half range [rad], max |dtheta*| [rad/s]) of the scaled plane."""
+        c = 0.5 * (self.theta0 + self.theta_turn)
+        return c, 0.5 * abs(self.theta_turn - self.theta0), float(np.max(np.abs(self.dtheta)))
+
+    def to_plane(self, theta: npt.ArrayLike, dtheta: npt.ArrayLike) -> NDArray[np.float64]:
+        """(theta, dtheta) in the scaled plane, shape (..., 2) (dimensionless)."""
+        c, h, w = self.scale
+        return np.stack([(np.asarray(theta, float) - c) / h, np.asarray(dtheta, float) / w], axis=-1)
+
+    def project(self, theta: npt.ArrayLike, dtheta: npt.ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Phase tau in [0, T) of the nearest orbit point in the scaled (theta, dtheta) plane.
+
+        Returns (tau [s], distance in the scaled plane), each shape theta.shape. The nearest of the
+        dense samples is refined on its two adjacent segments.
+        """
+        p = self.to_plane(theta, dtheta)
+        shape = p.shape[:-1]
+        p = p.reshape(-1, 2)
+        P = self._plane
+        m = P.shape[0] - 1  # last sample repeats the first
+        d2 = ((p[:, None, :] - P[None, :m, :]) ** 2).sum(-1)
+        k = np.argmin(d2, axis=1)
+        best_t = np.empty(p.shape[0])
+        best_d = np.full(p.shape[0], np.inf)
+        for j0 in (k - 1, k):
+            j0 = np.mod(j0, m)
+            a, b = P[j0], P[j0 + 1]
+            ab = b - a
+            s = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+            d = np.sqrt(((a + s[:, None] * ab - p) ** 2).sum(-1))
+            tt = self._plane_t[j0] + s * (self._plane_t[j0 + 1] - self._plane_t[j0])
+            better = d < best_d
+            best_d = np.where(better, d, best_d)
+            best_t = np.where(better, tt, best_t)
+        return np.mod(best_t, self.period).reshape(shape), best_d.reshape(shape)
+
+    def distance(self, q: npt.ArrayLike, dq: npt.ArrayLike, *, samples: int = 1024) -> NDArray[np.float64]:
+        """Euclidean distance of full states (q, dq) to the orbit's closest sample in R^{2n}.
+
+        Shape q.shape[:-1]; mixes [rad] and [rad/s] as they are. Resolution: the orbit's sample spacing.
+        """
+        ts = np.linspace(0.0, self.period, samples, endpoint=False)
+        qs, dqs = self.state(ts)
+        X = np.concatenate([qs, dqs], axis=-1)
+        x = np.concatenate([np.asarray(q, float), np.asarray(dq, float)], axis=-1)
+        shape = x.shape[:-1]
+        x = x.reshape(-1, X.shape[1])
+        d = np.sqrt(((x[:, None, :] - X[None]) ** 2).sum(-1)).min(axis=1)
+        return d.reshape(shape)
+
+
+def periodic_orbit(
+    robot: Robot,
+    cs: ConstraintSet,
+    theta0: float,
+    *,
+    samples: int = 401,
+    step: float = 2e-4,
+    margin: float = 0.5,
+    plane_samples: int = 2048,
+) -> Orbit:
+    """The rocking orbit of eq. (12) from rest at ``theta0``.
+
+    Args:
+        samples: samples of the half swing (uniform in the half swing's angle map, denser near the
+            turning points); the full period has 2 samples - 1.
+        step: spline sampling of a, b for Y*(theta) [rad].
+        margin: Y*(theta) and I are defined on [min - margin, max + margin] of the orbit's theta, cut
+            short where alpha would vanish [rad].
+        plane_samples: dense samples for :meth:`Orbit.project`.
+
+    Raises:
+        ReducedDynamicsError: the motion from rest does not turn back (no closed orbit), or alpha
+            vanishes on it.
+    """
+    hs = half_swing(robot, cs, theta0, 0.0, samples=samples, step=step)
+    if hs.end != "turning":
+        raise ReducedDynamicsError(f"no rocking orbit from rest at theta0 = {theta0:.6f} rad: the swing ends by {hs.end!r}")
+    T = hs.period
+    t = np.concatenate([hs.t, T - hs.t[::-1][1:]])
+    th = np.concatenate([hs.theta, hs.theta[::-1][1:]])
+    dth = np.concatenate([hs.dtheta, -hs.dtheta[::-1][1:]])
+    ddth = np.concatenate([hs.ddtheta, hs.ddtheta[::-1][1:]])
+    lo, hi = min(theta0, hs.theta_end), max(theta0, hs.theta_end)
+    grid = np.linspace(lo - margin, hi + margin, 2001)
+    al = abg(robot, cs, grid)[0]
+    bad = np.flatnonzero(np.sign(al) != np.sign(abg(robot, cs, 0.5 * (lo + hi))[0]))
+    if bad.size:
+        inside = grid[bad]
+        below, above = inside[inside < lo], inside[inside > hi]
+        lo_m = below.max() + 0.05 * margin if below.size else lo - margin
+        hi_m = above.min() - 0.05 * margin if above.size else hi + margin
+    else:
+        lo_m, hi_m = lo - margin, hi + margin
+    integrals = PhaseIntegrals(robot, cs, theta0, lo_m, hi_m, step)
+    ths = CubicHermiteSpline(t, th, dth)
+    dths = CubicHermiteSpline(t, dth, ddth)
+    orbit = Orbit(
+        robot, cs, float(theta0), float(hs.theta_end), float(T), t, th, dth, ddth, integrals, ths, dths,
+        np.zeros((1, 2)), np.zeros(1), (float(lo_m), float(hi_m)),
+    )
+    tp = np.linspace(0.0, T, plane_samples + 1)
+    plane = orbit.to_plane(ths(tp), dths(tp))
+    plane[-1] = plane[0]
+    object.__setattr__(orbit, "_plane", plane)
+    object.__setattr__(orbit, "_plane_t", tp)
+    return orbit

@@ -130,7 +130,7 @@ class GaitResult:
         k = next((i for i, s in enumerate(self.segments) if t <= s.t_start + s.swing.duration), len(self.segments) - 1)
         seg = self.segments[k]
         p = seg.profile
-        q = np.array([np.interp(t - seg.t_start, p.t, p.q[:, j]) for j in range(p.q.shape[1])])
+        q = np.array([np.interp(t, p.t, p.q[:, j]) for j in range(p.q.shape[1])])  # p.t is absolute
         return self._points(k, q, x_origin), k
 
     def _points(self, k: int, q, x_origin: float) -> NDArray[np.float64]:

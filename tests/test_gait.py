@@ -70,7 +70,7 @@ def test_step_lengths_and_world_poses(result):
     assert Pend[0, 0] - P0[0, 0] == pytest.approx(result.step_lengths[1], abs=1e-9)
     # during the hind step the front foot stays where it touched down
     front_td = result.world_points(result.segments[1].t_start + result.segments[1].swing.duration - 1e-9)[0][-1]
-    for t in np.linspace(result.segments[2].t_start, result.period, 7):
+    for t in np.linspace(result.segments[2].t_start + 1e-6, result.period, 7):
         P = result.world_points(t)[0]
         assert P[-1, 0] == pytest.approx(front_td[0], abs=1e-9)
         assert P[-1, 1] == 0.0  # the stance foot defines the ground

@@ -1,0 +1,270 @@
+"""The studio's editable design: every value a slider can change, as one immutable record.
+
+A :class:`Design` is what the user tunes: for each linear constraint set (eq. 36) theta0, phi0
+(n-1 values), thetap, phip; for each switching segment its switching surface (dtheta = 0 or
+theta = theta_s); the friction coefficient; the controller's Q and R weights and the closed-loop
+perturbation. Polynomial sets of a loaded file are carried along unchanged (no sliders).
+
+Edits address a value by a key string: ``"C1.theta0"``, ``"C1.phi0.2"``, ``"C2.thetap"``,
+``"seg0.until"``, ``"seg0.theta_switch"``, ``"mu"``, ``"Q"``, ``"R"``, ``"perturbation"``.
+A Design can always be built, even when its gait cannot (theta0 == thetap): :meth:`Design.to_gait`
+raises the library's error then, and the studio reports it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from semiquad.constraints import ConstraintSet, linear_constraints, polynomial_constraints
+from semiquad.errors import SemiQuadError
+from semiquad.gait import Gait, Segment, compute_gait
+from semiquad.gaitfile import GaitDocument
+from semiquad.robot import Robot
+
+
+class DesignError(SemiQuadError, ValueError):
+    """An edit names an unknown value or gives it an invalid value."""
+
+
+@dataclass(frozen=True)
+class LinearSet:
+    """One linear constraint set by its initial and midpoint configurations (eq. 36) [rad]."""
+
+    name: str
+    theta0: float
+    phi0: tuple[float, ...]
+    thetap: float
+    phip: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Switch:
+    """The switching surface ending segment ``segment``: 'turning' (dtheta = 0) or 'theta'."""
+
+    segment: int
+    until: str
+    theta_switch: float
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything the studio edits (see the module docstring). Immutable; edit with :meth:`with_value`."""
+
+    sets: tuple[LinearSet, ...]
+    fixed_sets: tuple[tuple[str, tuple[tuple[float, ...], ...], str], ...]  # (name, coeffs, phase)
+    segments: tuple[Segment, ...]
+    switches: tuple[Switch, ...]
+    mu: float
+    Q: float = 1.0
+    R: float = 1.0
+    perturbation: float = 0.01
+    name: str = ""
+    notes: str = ""
+
+    # --- construction ----------------------------------------------------------------------------
+
+    @classmethod
+    def from_document(cls, doc: GaitDocument, robot: Robot | None = None) -> Design:
+        """The design of a loaded gait file.
+
+        A switching surface at dtheta = 0 gets, as its theta_s for when the user switches to
+        'theta', the turning point the gait reaches on ``robot`` (or the set's theta0 without one).
+        """
+        g = doc.gait
+        sets: list[LinearSet] = []
+        fixed: list[tuple[str, tuple[tuple[float, ...], ...], str]] = []
+        for name, cs in g.sets.items():
+            d = cs.definition or {}
+            if d.get("kind") == "linear":
+                sets.append(LinearSet(name, float(d["theta0"]), tuple(map(float, d["phi0"])),
+                                      float(d["thetap"]), tuple(map(float, d["phip"]))))
+            else:
+                fixed.append((name, tuple(tuple(map(float, r)) for r in cs.coeffs), cs.phase))
+        ends = _segment_ends(robot, g)
+        switches = []
+        for i, s in enumerate(g.segments):
+            nxt = g.segments[i + 1] if i + 1 < len(g.segments) else None
+            if nxt is not None and nxt.mirrored == s.mirrored and nxt.start_theta is None:
+                th = s.theta_switch
+                if th is None:
+                    th = ends[i] if ends else float((g.constraint_set(s).definition or {}).get("theta0", 0.0))
+                switches.append(Switch(i, s.until, round(float(th), 6)))
+        return cls(tuple(sets), tuple(fixed), tuple(g.segments), tuple(switches), float(g.mu),
+                   name=g.name, notes=g.notes)
+
+    @property
+    def n(self) -> int:
+        """Number of coordinates of the robot the design is for."""
+        if self.sets:
+            return len(self.sets[0].phi0) + 1
+        return len(self.fixed_sets[0][1])
+
+    def structure(self) -> tuple:
+        """What the GUI's layout depends on (set names and sizes, switching segments)."""
+        return (tuple((s.name, len(s.phi0)) for s in self.sets), tuple(w.segment for w in self.switches))
+
+    # --- edits -----------------------------------------------------------------------------------
+
+    def keys(self) -> list[str]:
+        """Every editable key, in panel order."""
+        out = []
+        for s in self.sets:
+            out.append(f"{s.name}.theta0")
+            out += [f"{s.name}.phi0.{i}" for i in range(len(s.phi0))]
+            out.append(f"{s.name}.thetap")
+            out += [f"{s.name}.phip.{i}" for i in range(len(s.phip))]
+        for w in self.switches:
+            out += [f"seg{w.segment}.until", f"seg{w.segment}.theta_switch"]
+        return out + ["mu", "Q", "R", "perturbation"]
+
+    def value(self, key: str) -> Any:
+        """The current value under ``key``."""
+        head, _, rest = key.partition(".")
+        if not rest:
+            if head in ("mu", "Q", "R", "perturbation"):
+                return getattr(self, head)
+            raise DesignError(f"unknown key {key!r}; expected one of {self.keys()}")
+        if head.startswith("seg"):
+            w = self._switch(key, head)
+            if rest not in ("until", "theta_switch"):
+                raise DesignError(f"unknown key {key!r}: expected seg<i>.until or seg<i>.theta_switch")
+            return getattr(w, rest)
+        s = self._set(key, head)
+        field, _, idx = rest.partition(".")
+        if field in ("theta0", "thetap") and not idx:
+            return getattr(s, field)
+        if field in ("phi0", "phip") and idx.isdigit() and int(idx) < len(s.phi0):
+            return getattr(s, field)[int(idx)]
+        raise DesignError(f"unknown key {key!r}; expected one of {self.keys()}")
+
+    def with_value(self, key: str, value: Any) -> Design:
+        """A copy with ``key`` set to ``value``; raises :class:`DesignError` for bad keys or values."""
+        self.value(key)  # validates the key
+        head, _, rest = key.partition(".")
+        if head.startswith("seg") and rest == "until":
+            if value not in ("turning", "theta"):
+                raise DesignError(f"{key}: expected 'turning' or 'theta', found {value!r}")
+            return self._replace_switch(head, until=str(value))
+        v = _finite(key, value)
+        if not rest:
+            if head != "perturbation" and v <= 0:
+                raise DesignError(f"{key}: expected a value > 0, found {v!r}")
+            return dataclasses.replace(self, **{head: v})
+        if head.startswith("seg"):
+            return self._replace_switch(head, theta_switch=v)
+        s = self._set(key, head)
+        field, _, idx = rest.partition(".")
+        if idx:
+            vals = list(getattr(s, field))
+            vals[int(idx)] = v
+            s2 = dataclasses.replace(s, **{field: tuple(vals)})
+        else:
+            s2 = dataclasses.replace(s, **{field: v})
+        return dataclasses.replace(self, sets=tuple(s2 if x.name == s.name else x for x in self.sets))
+
+    def _set(self, key: str, name: str) -> LinearSet:
+        for s in self.sets:
+            if s.name == name:
+                return s
+        raise DesignError(f"unknown key {key!r}: no linear set {name!r} (sets: {[s.name for s in self.sets]})")
+
+    def _switch(self, key: str, head: str) -> Switch:
+        for w in self.switches:
+            if head == f"seg{w.segment}":
+                return w
+        raise DesignError(f"unknown key {key!r}: segment is not a switching segment "
+                          f"(switching: {[w.segment for w in self.switches]})")
+
+    def _replace_switch(self, head: str, **kw: Any) -> Design:
+        sw = tuple(dataclasses.replace(w, **kw) if head == f"seg{w.segment}" else w for w in self.switches)
+        return dataclasses.replace(self, switches=sw)
+
+    # --- to the library --------------------------------------------------------------------------
+
+    def constraint_sets(self) -> dict[str, ConstraintSet]:
+        """The constraint sets (raises ConstraintError for a degenerate linear set)."""
+        out: dict[str, ConstraintSet] = {}
+        for s in self.sets:
+            out[s.name] = linear_constraints(s.theta0, list(s.phi0), s.thetap, list(s.phip), name=s.name)
+        for name, coeffs, phase in self.fixed_sets:
+            rows = [list(r) for r in coeffs]
+            cs = ConstraintSet(rows, phase, {"kind": "polynomial"}, name) if phase == "general" \
+                else polynomial_constraints(rows[1:], name=name)
+            out[name] = cs
+        return out
+
+    def to_gait(self) -> Gait:
+        """The library's gait (raises a SemiQuadError when it cannot be built)."""
+        segs = list(self.segments)
+        for w in self.switches:
+            s = segs[w.segment]
+            if w.until == "theta":
+                if not math.isfinite(w.theta_switch):
+                    raise DesignError(f"segment {w.segment}: switching at theta needs a value of theta_s")
+                segs[w.segment] = dataclasses.replace(s, until="theta", theta_switch=w.theta_switch)
+            else:
+                segs[w.segment] = dataclasses.replace(s, until=w.until, theta_switch=None)
+        # segment 0 starts at C.theta0 of its set when that set is linear (the thesis's start)
+        first = segs[0]
+        lin = {s.name: s for s in self.sets}
+        if first.set in lin and not first.mirrored:
+            segs[0] = dataclasses.replace(first, start_theta=lin[first.set].theta0)
+        return Gait(sets=self.constraint_sets(), segments=tuple(segs), mu=self.mu, name=self.name, notes=self.notes)
+
+    def to_document(self, robot_file: str | None = None, robot_sha256: str | None = None) -> GaitDocument:
+        return GaitDocument(self.to_gait(), robot_file, robot_sha256)
+
+    # --- session files ---------------------------------------------------------------------------
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (the autosaved session)."""
+        return {
+            "sets": [dataclasses.asdict(s) for s in self.sets],
+            "fixed_sets": [{"name": n, "coefficients": [list(r) for r in c], "phase": p} for n, c, p in self.fixed_sets],
+            "segments": [dataclasses.asdict(s) for s in self.segments],
+            "switches": [dataclasses.asdict(w) for w in self.switches],
+            "mu": self.mu, "Q": self.Q, "R": self.R, "perturbation": self.perturbation,
+            "name": self.name, "notes": self.notes,
+        }
+
+    @classmethod
+    def from_json(cls, d: Any) -> Design:
+        """Inverse of :meth:`to_json`; raises :class:`DesignError` on anything malformed."""
+        try:
+            sets = tuple(LinearSet(str(s["name"]), float(s["theta0"]), tuple(map(float, s["phi0"])),
+                                   float(s["thetap"]), tuple(map(float, s["phip"]))) for s in d["sets"])
+            fixed = tuple((str(f["name"]), tuple(tuple(map(float, r)) for r in f["coefficients"]), str(f["phase"]))
+                          for f in d["fixed_sets"])
+            segs = tuple(Segment(**s) for s in d["segments"])
+            sw = tuple(Switch(int(w["segment"]), str(w["until"]), float(w["theta_switch"])) for w in d["switches"])
+            out = cls(sets, fixed, segs, sw, float(d["mu"]), float(d["Q"]), float(d["R"]),
+                      float(d["perturbation"]), str(d.get("name", "")), str(d.get("notes", "")))
+        except (KeyError, TypeError, ValueError) as e:
+            raise DesignError(f"malformed session: {type(e).__name__}: {e}") from None
+        if not (sets or fixed) or not segs:
+            raise DesignError("malformed session: no sets or no segments")
+        return out
+
+
+def _segment_ends(robot: Robot | None, gait: Gait) -> list[float] | None:
+    if robot is None:
+        return None
+    try:
+        return [r.swing.theta_end for r in compute_gait(robot, gait).segments]
+    except SemiQuadError:
+        return None
+
+
+def _finite(key: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise DesignError(f"{key}: expected a number, found {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DesignError(f"{key}: expected a number, found {value!r}") from None
+    if not math.isfinite(v):
+        raise DesignError(f"{key}: expected a finite number, found {v!r}")
+    return v

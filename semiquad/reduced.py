@@ -21,6 +21,7 @@ Units: theta [rad], dtheta [rad/s], t [s].
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
@@ -276,24 +277,33 @@ def half_swing(
     # 1/sqrt(Y) singularities at both ends for a rest-to-rest swing.
     span = theta_end - theta0
     phi_max = math.pi if end == "turning" else math.pi / 2 * 2  # the whole map
-    x, w = np.polynomial.legendre.leggauss(quad_nodes)
+    x, w = _gauss(quad_nodes)
     phi = (x + 1) * phi_max / 2
     duration = float(np.sum(w * _dt_dphi(pint, theta0, span, phi, Y0, end)) * phi_max / 2)
-    # samples, uniform in phi; cumulative time by Gauss-Legendre on each sub-interval
+    # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval
     ph = np.linspace(0.0, phi_max, samples)
     th = _theta_of_phi(theta0, span, ph, end)
-    xs, ws = np.polynomial.legendre.leggauss(8)
-    t = np.zeros(samples)
-    for i in range(1, samples):
-        mid = (ph[i] + ph[i - 1]) / 2
-        half = (ph[i] - ph[i - 1]) / 2
-        t[i] = t[i - 1] + half * np.sum(ws * _dt_dphi(pint, theta0, span, mid + half * xs, Y0, end))
+    xs, ws = _gauss(8)
+    mid = (ph[1:] + ph[:-1]) / 2
+    half = (ph[1:] - ph[:-1]) / 2
+    nodes = mid[:, None] + half[:, None] * xs[None, :]
+    pieces = half * np.sum(ws * _dt_dphi(pint, theta0, span, nodes, Y0, end), axis=-1)
+    t = np.concatenate([[0.0], np.cumsum(pieces)])
     Y = np.clip(pint.Y(th, Y0), 0.0, None)
     if end == "turning":
         Y[-1] = 0.0
     dth = direction * np.sqrt(Y)
     ddth = acceleration(robot, cs, th, dth)
     return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth)
+
+
+@functools.lru_cache(maxsize=8)
+def _gauss(k: int):
+    """Gauss-Legendre nodes and weights on [-1, 1] (cached; read-only)."""
+    x, w = np.polynomial.legendre.leggauss(k)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 def _theta_of_phi(theta0, span, phi, end):

@@ -51,13 +51,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _extensions():
-    """Subcommands contributed by other modules (figures, identify, ...), if present."""
+    """Subcommands contributed by other modules (figures, identify, ...), where installed.
+
+    A missing module is skipped; a module that fails to import raises (never hidden).
+    """
+    import importlib
+    import importlib.util
+
     regs = []
     for modname in ("semiquad.figures", "semiquad.identify"):
-        try:
-            mod = __import__(modname, fromlist=["register_cli"])
-        except ImportError:
+        if importlib.util.find_spec(modname) is None:
             continue
+        mod = importlib.import_module(modname)
         if hasattr(mod, "register_cli"):
             regs.append(mod.register_cli)
     return regs

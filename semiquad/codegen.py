@@ -13,14 +13,10 @@ import hashlib
 import importlib.util
 import logging
 import os
-import sys
 import tempfile
 import threading
 import types
 from pathlib import Path
-
-import sympy as sp
-from sympy.printing.numpy import NumPyPrinter
 
 from semiquad.errors import CodegenError
 
@@ -36,16 +32,23 @@ def cache_dir() -> Path:
 
 
 def _source_hash(kind: str, n: int) -> str:
-    from semiquad import symbolic
+    """Key of a generated module: the derivation's and this generator's source, sympy's version.
 
+    Reads the sources as files so that a cached start-up never imports sympy.
+    """
+    from importlib.metadata import version
+
+    here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for mod in (symbolic, sys.modules[__name__]):
-        h.update(Path(mod.__file__).read_bytes())
-    h.update(f"{GENERATOR_VERSION}:{kind}:{n}:{sp.__version__}".encode())
+    for name in ("symbolic.py", "codegen.py"):
+        h.update((here / name).read_bytes())
+    h.update(f"{GENERATOR_VERSION}:{kind}:{n}:{version('sympy')}".encode())
     return h.hexdigest()[:16]
 
 
 def _render_function(spec, params, state_syms, printer) -> str:
+    import sympy as sp
+
     used = set().union(*(e.free_symbols for e in spec.exprs)) if spec.exprs else set()
     out_idx = list(_indices(spec.shape))
     exprs = list(spec.exprs)
@@ -91,6 +94,8 @@ def _indices(shape):
 
 def render_module(kind: str, n: int) -> str:
     """Derive the model and return the source of its numeric module."""
+    from sympy.printing.numpy import NumPyPrinter
+
     from semiquad import symbolic
 
     specs = symbolic.derive(kind, n)

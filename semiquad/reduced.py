@@ -243,18 +243,22 @@ def half_swing(
         if abs(ddth0) < 1e-9:
             raise ReducedDynamicsError(f"theta0 = {theta0:.6f} rad is an equilibrium (gamma = 0): no motion")
         direction = 1 if ddth0 > 0 else -1
-    far = theta0 + direction * search
-    if theta_switch is not None and (theta_switch - theta0) * direction > 0:
-        far = theta_switch if abs(theta_switch - theta0) < search else far
-    pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far), max(theta0, far), step)
     Y0 = dtheta0**2
-    grid = pint.theta if direction > 0 else pint.theta[::-1]
-    grid = grid[(grid - theta0) * direction >= 0]
-    Yg = pint.Y(grid, Y0)
+    # look for the turning point in a short window first (most swings are small), then the full one
+    for window in sorted({min(search, 0.1), search}):
+        far = theta0 + direction * window
+        if theta_switch is not None and 0 < (theta_switch - theta0) * direction < window:
+            far = theta_switch
+        pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far), max(theta0, far), step)
+        grid = pint.theta if direction > 0 else pint.theta[::-1]
+        grid = grid[(grid - theta0) * direction >= 0]
+        Yg = pint.Y(grid, Y0)
+        neg = np.flatnonzero(Yg[1:] <= 0)
+        if neg.size or pint.singular_ahead(direction) is not None or far == theta_switch:
+            break
     end: str = "range"
     theta_end = float(grid[-1])
     # first sign change of Y after the start: the turning point
-    neg = np.flatnonzero(Yg[1:] <= 0)
     if neg.size:
         k = int(neg[0]) + 1
         theta_end = brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k]) if Yg[k] < 0 else float(grid[k])

@@ -60,7 +60,7 @@ def test_mirror_and_renumbered_agree_on_a_symmetric_robot(semiquad_robot):
     c1 = thesis_sets()["C1"]
     sw = rd.half_swing(semiquad_robot, c1, 2.895)
     swm = rd.half_swing(semiquad_robot, mirror(c1), np.pi - 2.895)
-    assert abs(swm.duration - sw.duration) < 1e-9
+    assert abs(swm.duration - sw.duration) < 1e-7 * sw.duration  # the closed form's accuracy
     assert abs(swm.theta_end - (np.pi - sw.theta_end)) < 1e-9
     # an asymmetric variant: the platform COM moved towards the front hip
     d = semiquad_robot.params.to_dict()

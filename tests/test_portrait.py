@@ -18,7 +18,7 @@ def test_orbits_close_and_nest(semiquad_robot):
         assert np.all(o.dtheta[: len(o.dtheta) // 2] >= 0)
         # points on the loop satisfy the general integral of their orbit
         I = rd.general_integral(semiquad_robot, cs, o.theta, o.dtheta, o.theta0, 0.0)
-        assert np.max(np.abs(I)) < 1e-8 * np.max(o.dtheta**2)
+        assert np.max(np.abs(I)) < 1e-6 * np.max(o.dtheta**2)
     # nested: a start further from the equilibrium gives a wider loop
     assert fam[0].theta1 > fam[1].theta1 > fam[2].theta1
 

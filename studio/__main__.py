@@ -1,0 +1,89 @@
+"""``semiquad-studio [GAIT.json] [--robot ROBOT.toml] [--host 127.0.0.1] [--port 8080]``.
+
+Loads and validates the files before the server starts (exit code 2 with the reason otherwise),
+binds to 127.0.0.1 unless told otherwise (warning for any other host) and prints the URL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import logging
+import os
+import sys
+import threading
+from pathlib import Path
+from typing import Sequence
+
+from semiquad.errors import SemiQuadError
+from semiquad.gaitfile import load_gait, resolve_robot_path
+from semiquad.robot import Robot
+from studio.state import default_autosave_path
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="semiquad-studio", description="Tune SemiQuad gaits live in the browser.")
+    p.add_argument("gait", nargs="?", type=Path, help="gait JSON file (default: the shipped thesis gait)")
+    p.add_argument("--robot", type=Path, help="robot TOML file (default: the gait file's robot, else SemiQuad)")
+    p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8080, help="port (0: any free port; default 8080)")
+    p.add_argument("--autosave", type=Path, default=None,
+                   help=f"session autosave file (default {default_autosave_path()}; "
+                        "$SEMIQUAD_STUDIO_STATE sets its folder)")
+    p.add_argument("--no-autosave", action="store_true", help="do not autosave or offer to restore (hermetic runs)")
+    p.add_argument("--restore", choices=("ask", "yes", "no"), default="ask",
+                   help="an autosaved session that differs from the file: offer it (default), restore it, ignore it")
+    return p.parse_args(argv)
+
+
+def is_local(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``semiquad-studio`` and ``python -m studio``."""
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    os.environ.setdefault("SEMIQUAD_CACHE", str(Path.home() / ".cache" / "semiquad"))
+    try:
+        if args.gait is not None and not args.gait.is_file():
+            raise SemiQuadError(f"{args.gait}: no such gait file")
+        doc = load_gait(args.gait)
+        robot_path = args.robot
+        if robot_path is None and args.gait is not None:
+            found = resolve_robot_path(doc, args.gait)
+            robot_path = found if found is not None and found.is_file() else None
+        if robot_path is not None and not Path(robot_path).is_file():
+            raise SemiQuadError(f"{robot_path}: no such robot file")
+        robot = Robot.load(robot_path)
+        n = next(iter(doc.gait.sets.values())).n
+        if n != robot.n:
+            raise SemiQuadError(f"the gait has {n} coordinates but the robot {robot.n} links")
+    except SemiQuadError as e:
+        print(f"semiquad-studio: error: {e}", file=sys.stderr)
+        return 2
+    if not is_local(args.host):
+        print(f"semiquad-studio: warning: serving on {args.host}: anyone who can reach this machine can "
+              "use and change the studio", file=sys.stderr)
+    autosave = None if args.no_autosave else (args.autosave or default_autosave_path())
+    from studio.app import Studio  # imports viser; after the checks so errors come fast
+
+    studio = Studio(robot, doc, gait_path=args.gait, robot_path=robot_path, host=args.host, port=args.port,
+                    autosave=autosave, restore="no" if args.no_autosave else args.restore)
+    print(f"SemiQuad Studio: {studio.url}  (Ctrl+C to stop)", flush=True)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        studio.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

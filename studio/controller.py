@@ -1,0 +1,115 @@
+"""The studio's adapter to the controller of thesis sections 5-6 (issue 5), when it is installed.
+
+The controller modules (``semiquad.transverse``, ``semiquad.riccati``, ``semiquad.closed_loop``) are
+written separately; :func:`unavailable_reason` says why the controller panels stay empty, and
+:func:`run_controller` runs the slow part with progress reports and cancellation: the transverse
+linearization and one-shot periodic Riccati gain of the first constraint set's rocking orbit (as in
+thesis section 6, from rest at the gait's start), its closed-loop Floquet multipliers, and a
+closed-loop run of the full dynamics from a start perturbed by ``perturbation`` [rad] on every
+actuated joint. The run is cancelled from inside the integration (the controller's torque call
+raises :class:`Cancelled`), so a newer edit never waits for a stale simulation.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semiquad.gait import GaitResult
+from semiquad.robot import Robot
+
+MODULES = ("semiquad.transverse", "semiquad.riccati", "semiquad.closed_loop", "semiquad.orbit")
+PERIODS = 2.0  # closed-loop run length [orbit periods]
+
+
+class Cancelled(Exception):
+    """The run was superseded by a newer edit."""
+
+
+@dataclass(frozen=True)
+class ControllerResult:
+    """What the controller panels show."""
+
+    set_name: str
+    multipliers: NDArray[np.complex128] = field(repr=False)
+    t: NDArray[np.float64] = field(repr=False)  # closed-loop run [s]
+    xperp_norm: NDArray[np.float64] = field(repr=False)
+    I: NDArray[np.float64] = field(repr=False)  # noqa: E741
+    y_norm: NDArray[np.float64] = field(repr=False)
+    q: NDArray[np.float64] = field(repr=False)  # (k, n)
+    robot: Robot = field(repr=False)
+    status: str = "ok"
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    def points(self, t: float) -> NDArray[np.float64]:
+        """World joint points (n+1, 2) of the closed-loop run at time t (stance foot at the origin)."""
+        t = float(np.clip(t, 0.0, self.duration))
+        q = np.array([np.interp(t, self.t, self.q[:, j]) for j in range(self.q.shape[1])])
+        return self.robot.joint_positions(q)
+
+
+def unavailable_reason() -> str | None:
+    """None when every controller module is importable, else why not."""
+    missing = [m for m in MODULES if importlib.util.find_spec(m) is None]
+    if missing:
+        return f"controller not available ({', '.join(missing)} not installed yet)"
+    return None
+
+
+class _Watched:
+    """A controller proxy that reports progress and raises Cancelled from inside the integration."""
+
+    def __init__(self, inner: Any, T: float, progress: Callable[[float], None], cancelled: Callable[[], bool]):
+        self._inner, self._T, self._progress, self._cancelled = inner, T, progress, cancelled
+        self._calls = 0
+        self.name = inner.name
+
+    def torque(self, t, q, dq):
+        self._calls += 1
+        if self._calls % 50 == 0:
+            if self._cancelled():
+                raise Cancelled()
+            self._progress(100.0 * float(np.max(t)) / self._T)
+        return self._inner.torque(t, q, dq)
+
+    def evaluate(self, t, q, dq):
+        return self._inner.evaluate(t, q, dq)
+
+
+def run_controller(robot: Robot, result: GaitResult, *, Q: float, R: float, perturbation: float,
+                   progress: Callable[[float], None], cancelled: Callable[[], bool]) -> ControllerResult:
+    """Gain, Floquet multipliers and a closed-loop run (raises SemiQuadError or Cancelled).
+
+    Args:
+        Q, R: scale factors of the default weights :func:`semiquad.riccati.transverse_weights`.
+        perturbation: initial offset of every actuated joint [rad].
+        progress: called with 0..100; cancelled: polled between and during the steps.
+    """
+    from semiquad.closed_loop import design_controller, simulate, start_state
+    from semiquad.riccati import transverse_weights
+
+    seg = result.segments[0]
+    cs = seg.constraints
+    Qm, Rm = transverse_weights(robot.n)
+    progress(5.0)
+    ctrl = design_controller(robot, cs, float(seg.swing.theta0), Q=Q * Qm, R=R * Rm, steps=200, samples=400)
+    if cancelled():
+        raise Cancelled()
+    progress(30.0)
+    offset = np.r_[0.0, np.full(robot.n - 1, float(perturbation))]
+    q0, dq0 = start_state(ctrl.orbit, q_offset=offset)
+    T = PERIODS * ctrl.orbit.period
+    watched = _Watched(ctrl, T, lambda p: progress(30.0 + 0.7 * p), cancelled)
+    run = simulate(ctrl.orbit, watched, q0, dq0, periods=PERIODS, samples_per_period=60, rtol=1e-6, atol=1e-8)
+    x = run.x_perp
+    return ControllerResult(cs.name or seg.segment.set, np.asarray(ctrl.riccati.multipliers), run.t,
+                            np.linalg.norm(x, axis=1), run.I, np.linalg.norm(run.y, axis=1), run.q, robot,
+                            run.status)

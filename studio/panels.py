@@ -1,0 +1,269 @@
+"""GUI builders: they lay out panels and return dataclasses of handles; no studio logic here.
+
+The main control panel (docked right) holds the status, the history buttons and tabs Tune /
+Control / Play / Files; a plots panel (docked left) holds the live uPlot charts and the
+feasibility lines. Every value of the :class:`~studio.design.Design` gets a slider with a numeric
+entry box (steps of 0.001 rad); Q and R are set by their log10.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import viser
+
+from studio import plots
+from studio.design import Design
+
+ANGLE_STEP = 1e-3  # [rad]
+EditCallback = Callable[[str, Any], None]
+
+
+# --- value <-> slider -------------------------------------------------------------------------------
+
+
+def is_log_key(key: str) -> bool:
+    return key in ("Q", "R")
+
+
+def to_slider(key: str, value: Any) -> Any:
+    """The slider's value for a design value (log10 for Q and R)."""
+    if is_log_key(key):
+        return round(math.log10(float(value)), 6)
+    return value
+
+
+def from_slider(key: str, value: Any) -> Any:
+    """The design's value for a slider value."""
+    if is_log_key(key):
+        return 10.0 ** float(value)
+    return value
+
+
+def slider_spec(key: str, value: float) -> tuple[str, float, float, float]:
+    """(label, min, max, step) of the slider for ``key`` around its current value."""
+    head, _, rest = key.partition(".")
+    if key == "mu":
+        return "friction coefficient mu", 0.05, 1.5, 0.001
+    if key == "Q":
+        return "log10 Q (state weight)", -3.0, 3.0, 0.01
+    if key == "R":
+        return "log10 R (input weight)", -3.0, 3.0, 0.01
+    if key == "perturbation":
+        return "perturbation |x_perp(0)|", 0.0, 0.1, 0.0005
+    if rest == "theta_switch":
+        return "theta_s [rad]", value - 0.3, value + 0.3, ANGLE_STEP
+    field_, _, idx = rest.partition(".")
+    if field_ in ("theta0", "thetap"):
+        return f"{field_} [rad]", value - 0.3, value + 0.3, ANGLE_STEP
+    j = int(idx) + 2
+    label = f"{'phi0' if field_ == 'phi0' else 'phip'} q{j} [rad]"
+    return label, max(-math.pi, value - 1.0), min(math.pi, value + 1.0), ANGLE_STEP
+
+
+# --- panels -----------------------------------------------------------------------------------------
+
+
+@dataclass
+class StatusPanel:
+    html: Any
+    progress: Any
+    restore_folder: Any = None
+
+
+@dataclass
+class HistoryPanel:
+    undo: Any
+    redo: Any
+    reset: Any
+
+
+@dataclass
+class DesignControls:
+    """The sliders of one design structure; rebuilt when the structure changes."""
+
+    structure: tuple
+    container: Any
+    inputs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class ControllerPanel:
+    inputs: dict[str, Any]
+    info: Any
+
+
+@dataclass
+class PlaybackPanel:
+    playing: Any
+    time: Any
+    speed: Any
+    source: Any
+
+
+@dataclass
+class FilesPanel:
+    gait_json: Any
+    motion_csv: Any
+    motion_mat: Any
+    upload: Any
+    info: Any
+
+
+@dataclass
+class PlotsPanel:
+    charts: dict[str, Any]
+    feasibility: Any
+    multipliers: Any
+    controller_note: Any
+
+
+def build_status(gui: viser.GuiApi) -> StatusPanel:
+    h = gui.add_html(status_html("computing ...", "busy"))
+    p = gui.add_progress_bar(0.0, visible=False, animated=True)
+    return StatusPanel(h, p)
+
+
+def status_html(message: str, kind: str) -> str:
+    """The status line: kind 'ok' (green), 'busy' (grey), 'error' (red, results stale), 'info'."""
+    color = {"ok": "#1b7f2a", "busy": "#666", "error": "#b00020", "info": "#1f4f99"}.get(kind, "#333")
+    text = html.escape(message).replace("\n", "<br>")
+    return (f'<div id="sq-status" data-kind="{kind}" style="font-size:0.85em;color:{color};'
+            f'padding:2px 4px;white-space:normal">{text}</div>')
+
+
+def build_history(gui: viser.GuiApi) -> HistoryPanel:
+    return HistoryPanel(
+        gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True),
+        gui.add_button("Redo", icon=viser.Icon.ARROW_FORWARD_UP, disabled=True),
+        gui.add_button("Reset to file", icon=viser.Icon.RESTORE),
+    )
+
+
+def _add_slider(gui: viser.GuiApi, key: str, value: float, on_edit: EditCallback) -> Any:
+    label, lo, hi, step = slider_spec(key, float(value))
+    v = float(to_slider(key, value))
+    lo, hi = min(lo, v), max(hi, v)
+    h = gui.add_slider(label, min=lo, max=hi, step=step, initial_value=v, hint=key)
+    h.on_update(lambda _e, k=key, handle=h: on_edit(k, from_slider(k, handle.value)))
+    return h
+
+
+def build_design_controls(gui: viser.GuiApi, tab: Any, design: Design, on_edit: EditCallback) -> DesignControls:
+    """Folders per constraint set (theta0, phi0, thetap, phip), the switching surfaces and mu."""
+    with tab:
+        box = gui.add_folder("Constraint sets (eq. 36)", expand_by_default=True)
+    dc = DesignControls(design.structure(), box)
+    with box:
+        for s in design.sets:
+            with gui.add_folder(f"{s.name}", expand_by_default=s is design.sets[0]):
+                gui.add_markdown("initial configuration")
+                for key in [f"{s.name}.theta0"] + [f"{s.name}.phi0.{i}" for i in range(len(s.phi0))]:
+                    dc.inputs[key] = _add_slider(gui, key, design.value(key), on_edit)
+                gui.add_markdown("midpoint configuration")
+                for key in [f"{s.name}.thetap"] + [f"{s.name}.phip.{i}" for i in range(len(s.phip))]:
+                    dc.inputs[key] = _add_slider(gui, key, design.value(key), on_edit)
+        for name, _, _ in design.fixed_sets:
+            gui.add_markdown(f"{name}: polynomial set from the file (no sliders)")
+        if design.switches:
+            with gui.add_folder("Switching surfaces", expand_by_default=True):
+                for w in design.switches:
+                    seg = design.segments[w.segment]
+                    nxt = design.segments[w.segment + 1]
+                    gui.add_markdown(f"segment {w.segment}: {seg.set}{'m' if seg.mirrored else ''} -> "
+                                     f"{nxt.set}{'m' if nxt.mirrored else ''}")
+                    key = f"seg{w.segment}.until"
+                    d = gui.add_dropdown("switch at", ("turning", "theta"), initial_value=w.until, hint=key)
+                    d.on_update(lambda _e, k=key, handle=d: on_edit(k, handle.value))
+                    dc.inputs[key] = d
+                    key = f"seg{w.segment}.theta_switch"
+                    dc.inputs[key] = _add_slider(gui, key, w.theta_switch, on_edit)
+                    dc.inputs[key].disabled = w.until != "theta"
+        dc.inputs["mu"] = _add_slider(gui, "mu", design.mu, on_edit)
+    return dc
+
+
+def build_controller(gui: viser.GuiApi, design: Design, on_edit: EditCallback) -> ControllerPanel:
+    info = gui.add_markdown("Controller (transverse linearization, section 5): checking ...")
+    inputs = {k: _add_slider(gui, k, design.value(k), on_edit) for k in ("Q", "R", "perturbation")}
+    return ControllerPanel(inputs, info)
+
+
+def build_playback(gui: viser.GuiApi) -> PlaybackPanel:
+    playing = gui.add_checkbox("Playing", False)
+    t = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+    speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
+    source = gui.add_dropdown("Show", ("gait", "closed loop"), initial_value="gait")
+    return PlaybackPanel(playing, t, speed, source)
+
+
+def build_files(gui: viser.GuiApi) -> FilesPanel:
+    return FilesPanel(
+        gui.add_button("Download gait (.json)", icon=viser.Icon.DOWNLOAD),
+        gui.add_button("Download motion (.csv)", icon=viser.Icon.DOWNLOAD),
+        gui.add_button("Download motion (.mat)", icon=viser.Icon.DOWNLOAD),
+        gui.add_upload_button("Load gait (.json)", icon=viser.Icon.UPLOAD, mime_type="application/json"),
+        gui.add_markdown("Uploads: gait JSON (schema 1), at most 1 MB."),
+    )
+
+
+CHARTS = (
+    ("portrait", "phase portrait (theta, dtheta)", ("theta [rad]", "dtheta")),
+    ("alpha", "alpha(theta)", ("theta [rad]", "alpha")),
+    ("beta", "beta(theta)", ("theta [rad]", "beta")),
+    ("gamma", "gamma(theta)", ("theta [rad]", "gamma")),
+    ("forces", "stance force [N]", ("t [s]", "Fx", "Fy")),
+    ("friction", "friction ratio |Fx|/Fy vs mu", ("t [s]", "|Fx|/Fy", "mu")),
+    ("torques", "torques [N m]", ("t [s]", "tau")),
+    ("swing", "swing foot height [mm]", ("t [s]", "height")),
+    ("convergence", "closed loop: |x_perp|, I, |y|", ("t [s]", "|x_perp|", "I", "|y|")),
+)
+TAB_OF = {"portrait": 0, "alpha": 0, "beta": 0, "gamma": 0, "forces": 1, "friction": 1, "torques": 1,
+          "swing": 1, "convergence": 3}
+
+
+def build_plots(gui: viser.GuiApi) -> PlotsPanel:
+    """A left-docked panel with tabs Reduced / Forces / Checks / Controller."""
+    panel = gui.add_panel()
+    tabs = [panel.add_tab("Reduced", viser.Icon.CHART_DOTS), panel.add_tab("Forces", viser.Icon.CHART_LINE),
+            panel.add_tab("Checks", viser.Icon.CHECKLIST), panel.add_tab("Controller", viser.Icon.STEERING_WHEEL)]
+    charts: dict[str, Any] = {}
+    feas = mult = note = None
+    for k, tab in enumerate(tabs):
+        with tab:
+            if k == 2:
+                feas = gui.add_html(feasibility_html([], stale=False))
+            if k == 3:
+                note = gui.add_markdown("controller: checking ...")
+            for name, title, labels in CHARTS:
+                if TAB_OF[name] != k:
+                    continue
+                pd = plots.empty_plot(labels)
+                legend = {"show": False} if name == "portrait" else None
+                charts[name] = gui.add_uplot(pd.data, pd.series, title=title, aspect=1.25 if name == "portrait"
+                                             else 1.8, legend=legend)
+            if k == 3:
+                mult = gui.add_markdown("Floquet multipliers: -")
+    panel.dock_left()
+    panel.set_width(440)
+    return PlotsPanel(charts, feas, mult, note)
+
+
+def feasibility_html(checks: list, *, stale: bool) -> str:
+    """One line per check, green (ok) or red (failed), with where and by how much."""
+    rows = []
+    for c in checks:
+        color = "#1b7f2a" if c.ok else "#b00020"
+        mark = "&#10004;" if c.ok else "&#10008;"
+        margin = f"{c.margin:+.4g} {c.unit}".strip()
+        rows.append(f'<div class="sq-check" data-ok="{str(c.ok).lower()}" style="color:{color};font-size:0.8em">'
+                    f'{mark} <b>{html.escape(c.where)}</b> {html.escape(c.name)}: {html.escape(c.message)} '
+                    f'(margin {html.escape(margin)})</div>')
+    head = ('<div style="color:#b00020;font-weight:bold">stale: these are the last good results</div>'
+            if stale else "")
+    n_bad = sum(1 for c in checks if not c.ok)
+    summary = f'<div style="font-weight:bold">{len(checks) - n_bad} passed, {n_bad} failed</div>' if checks else ""
+    return f'<div id="sq-feasibility">{head}{summary}{"".join(rows)}</div>'

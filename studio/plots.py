@@ -1,0 +1,216 @@
+"""uPlot data builders: plain numpy in, ``(data, series)`` tuples out, no viser calls.
+
+uPlot (mode 1) draws every series against one ascending x array. The phase portrait's closed
+orbits are therefore drawn branch by branch: each branch dtheta(theta) is one series on a shared
+sorted theta grid that includes every branch's end points (the turning points, where dtheta = 0),
+NaN outside the branch. A vertical switching surface theta = theta_s is two grid points at theta_s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semiquad.portrait import Orbit
+from studio.design import Design
+from studio.pipeline import NEIGHBOURS, FastResult
+
+PALETTE = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
+Data = tuple[NDArray[np.float64], ...]
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """One chart's update: the arrays (x first) and the matching series configs."""
+
+    data: Data
+    series: tuple[dict, ...]
+
+
+def _color(k: int) -> str:
+    return PALETTE[k % len(PALETTE)]
+
+
+def front_segments(design: Design) -> list[int]:
+    return [i for i, s in enumerate(design.segments) if not s.mirrored]
+
+
+def front_set_names(design: Design) -> list[str]:
+    out: list[str] = []
+    for i in front_segments(design) or [0]:
+        if design.segments[i].set not in out:
+            out.append(design.segments[i].set)
+    return out
+
+
+def set_colors(design: Design) -> dict[str, str]:
+    names = [s.name for s in design.sets] + [f[0] for f in design.fixed_sets]
+    return {n: _color(k) for k, n in enumerate(names)}
+
+
+# --- phase portrait ------------------------------------------------------------------------------
+
+
+def portrait(fast: FastResult, neighbours: dict[str, list[Orbit]] | None = None) -> PlotData:
+    """Phase portrait (theta, dtheta) of the front step: the gait's path segment by segment, each
+    set's closed orbit (its return branch), neighbouring orbits, the switching surfaces, equilibria."""
+    design = fast.design
+    res = fast.gait
+    colors = set_colors(design)
+    curves: list[tuple[dict, NDArray[np.float64], NDArray[np.float64]]] = []
+    for i in front_segments(design):
+        sw = res.segments[i].swing
+        curves.append(({"label": f"seg {i}: {design.segments[i].set}", "stroke": colors[design.segments[i].set],
+                        "width": 3}, sw.theta, sw.dtheta))
+    for name in front_set_names(design):
+        seg = next(s for s in res.segments if s.segment.set == name and not s.segment.mirrored) \
+            if any(s.segment.set == name and not s.segment.mirrored for s in res.segments) else res.segments[0]
+        sw = seg.swing
+        curves.append(({"label": f"{name} orbit", "stroke": colors[name], "width": 1, "dash": [6, 4]},
+                       sw.theta, -sw.dtheta))
+        orbits = (neighbours or {}).get(name, [])
+        for k in range(NEIGHBOURS):
+            for b, sign in (("upper", 1), ("lower", -1)):
+                style = {"label": f"{name} neighbour {k + 1} {b}", "stroke": colors[name] + "55", "width": 1}
+                if k < len(orbits):
+                    o = orbits[k]
+                    half = len(o.theta) // 2
+                    curves.append((style, o.theta[:half], o.dtheta[:half]))
+                else:
+                    curves.append((style, np.array([]), np.array([])))
+    lo, hi = float(fast.theta[0]), float(fast.theta[-1])
+    ys = [np.max(np.abs(c[2])) for c in curves if len(c[2])]
+    ymax = 1.1 * max(ys) if ys else 1.0
+    specials = [float(e.theta) for eqs in fast.equilibria.values() for e in eqs]
+    vertical = []
+    turning = False
+    for w in design.switches:
+        if design.segments[w.segment].mirrored:
+            continue
+        if w.until == "theta":
+            vertical.append(float(w.theta_switch))
+        else:
+            turning = True
+    ends = [float(v) for _, t, _ in curves if len(t) for v in (t[0], t[-1])]
+    x = np.concatenate([fast.theta, ends, specials, np.repeat(vertical, 2)])
+    x = np.sort(x, kind="stable")
+    data: list[NDArray[np.float64]] = [x]
+    series: list[dict] = [{"label": "theta [rad]"}]
+    for style, t, y in curves:
+        col = np.full(x.shape, np.nan)
+        if len(t) >= 2:
+            order = np.argsort(t, kind="stable")
+            ts, ysorted = t[order], y[order]
+            m = (x >= ts[0]) & (x <= ts[-1])
+            col[m] = np.interp(x[m], ts, ysorted)
+        data.append(col)
+        series.append(style)
+    sw = np.full(x.shape, np.nan)
+    if turning:
+        sw[:] = 0.0
+    for v in vertical:
+        idx = np.flatnonzero(x == v)
+        if len(idx) >= 2:
+            sw[idx[0]], sw[idx[-1]] = -ymax, ymax
+    data.append(sw)
+    series.append({"label": "switching surface", "stroke": "#333333", "width": 3})
+    for stable in (True, False):
+        col = np.full(x.shape, np.nan)
+        for eqs in fast.equilibria.values():
+            for e in eqs:
+                if e.stable == stable and lo <= e.theta <= hi:
+                    col[np.argmin(np.abs(x - e.theta))] = 0.0
+        data.append(col)
+        c = "#2ca02c" if stable else "#ff7f0e"
+        series.append({"label": "stable equilibrium" if stable else "unstable equilibrium", "stroke": c,
+                       "width": 1, "points": {"show": True, "size": 10, "stroke": c, "fill": c}})
+    return PlotData(tuple(data), tuple(series))
+
+
+# --- alpha, beta, gamma ----------------------------------------------------------------------------
+
+
+def coefficient(fast: FastResult, which: int) -> PlotData:
+    """alpha (0), beta (1) or gamma (2) of eq. (12) against theta, one series per front-step set."""
+    colors = set_colors(fast.design)
+    label = ("alpha", "beta", "gamma")[which]
+    data = [fast.theta]
+    series: list[dict] = [{"label": "theta [rad]"}]
+    for name in front_set_names(fast.design):
+        vals = fast.abg.get(name)
+        data.append(vals[which] if vals is not None else np.full(fast.theta.shape, np.nan))
+        series.append({"label": f"{label} {name}", "stroke": colors.get(name, "#000"), "width": 2})
+    return PlotData(tuple(data), tuple(series))
+
+
+# --- time histories of the whole gait ---------------------------------------------------------------
+
+
+def _time(fast: FastResult) -> NDArray[np.float64]:
+    return np.concatenate([s.profile.t for s in fast.gait.segments])
+
+
+def _stack(fast: FastResult, f) -> NDArray[np.float64]:
+    return np.concatenate([np.asarray(f(s.profile), dtype=float) for s in fast.gait.segments])
+
+
+def forces(fast: FastResult) -> PlotData:
+    """Stance foot reaction Fx, Fy [N] against time over the gait."""
+    t = _time(fast)
+    return PlotData((t, _stack(fast, lambda p: p.F[:, 0]), _stack(fast, lambda p: p.F[:, 1])),
+                    ({"label": "t [s]"}, {"label": "Fx [N]", "stroke": "#d62728", "width": 2},
+                     {"label": "Fy [N]", "stroke": "#1f77b4", "width": 2}))
+
+
+def friction(fast: FastResult) -> PlotData:
+    """|Fx| / Fy against the friction coefficient mu."""
+    t = _time(fast)
+    r = _stack(fast, lambda p: p.friction_ratio)
+    r = np.where(np.isfinite(r), r, np.nan)
+    return PlotData((t, r, np.full(t.shape, fast.design.mu)),
+                    ({"label": "t [s]"}, {"label": "|Fx|/Fy", "stroke": "#2ca02c", "width": 2},
+                     {"label": "mu", "stroke": "#d62728", "width": 1, "dash": [6, 4]}))
+
+
+def torques(fast: FastResult) -> PlotData:
+    """Nominal torques tau_2..tau_n (eq. 13) [N m] against time."""
+    t = _time(fast)
+    n1 = fast.gait.segments[0].profile.tau.shape[1]
+    data = [t] + [_stack(fast, lambda p, j=j: p.tau[:, j]) for j in range(n1)]
+    series = [{"label": "t [s]"}] + [{"label": f"tau{j + 2} [N m]", "stroke": _color(j), "width": 2} for j in range(n1)]
+    return PlotData(tuple(data), tuple(series))
+
+
+def swing_height(fast: FastResult) -> PlotData:
+    """The swing foot's height [mm] against time (the front foot, then the hind foot)."""
+    t = _time(fast)
+    return PlotData((t, 1e3 * _stack(fast, lambda p: p.swing_foot[:, 1])),
+                    ({"label": "t [s]"}, {"label": "swing foot height [mm]", "stroke": "#9467bd", "width": 2}))
+
+
+def time_plots(fast: FastResult) -> dict[str, PlotData]:
+    """All plots that depend on the fast result only (the portrait is separate)."""
+    return {
+        "alpha": coefficient(fast, 0), "beta": coefficient(fast, 1), "gamma": coefficient(fast, 2),
+        "forces": forces(fast), "friction": friction(fast), "torques": torques(fast),
+        "swing": swing_height(fast),
+    }
+
+
+def convergence(t: NDArray[np.float64], xperp: NDArray[np.float64], I: NDArray[np.float64],
+                y: NDArray[np.float64]) -> PlotData:
+    """Closed-loop convergence: |x_perp|, I and |y| against time."""
+    return PlotData((np.asarray(t, float), np.asarray(xperp, float), np.asarray(I, float), np.asarray(y, float)),
+                    ({"label": "t [s]"}, {"label": "|x_perp|", "stroke": "#d62728", "width": 2},
+                     {"label": "I", "stroke": "#1f77b4", "width": 2},
+                     {"label": "|y|", "stroke": "#2ca02c", "width": 2}))
+
+
+def empty_plot(labels: tuple[str, ...]) -> PlotData:
+    """A placeholder chart with the given series labels (x first) and two points."""
+    x = np.array([0.0, 1.0])
+    return PlotData(tuple([x] + [np.full(2, np.nan) for _ in labels[1:]]),
+                    tuple([{"label": labels[0]}] + [{"label": lab, "stroke": _color(k), "width": 2}
+                                                   for k, lab in enumerate(labels[1:])]))

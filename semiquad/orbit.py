@@ -122,7 +122,8 @@ class Orbit:
         """Phase tau in [0, T) of the nearest orbit point in the scaled (theta, dtheta) plane.
 
         Returns (tau [s], distance in the scaled plane), each shape theta.shape. The nearest of the
-        dense samples is refined on its two adjacent segments.
+        dense samples is refined by two Newton steps on (c(tau) - p) . c'(tau) = 0 along the Hermite
+        splines, so tau is a smooth function of the state (away from the orbit's centre).
         """
         p = self.to_plane(theta, dtheta)
         shape = p.shape[:-1]
@@ -130,34 +131,43 @@ class Orbit:
         P = self._plane
         m = P.shape[0] - 1  # last sample repeats the first
         d2 = ((p[:, None, :] - P[None, :m, :]) ** 2).sum(-1)
-        k = np.argmin(d2, axis=1)
-        best_t = np.empty(p.shape[0])
-        best_d = np.full(p.shape[0], np.inf)
-        for j0 in (k - 1, k):
-            j0 = np.mod(j0, m)
-            a, b = P[j0], P[j0 + 1]
-            ab = b - a
-            s = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-            d = np.sqrt(((a + s[:, None] * ab - p) ** 2).sum(-1))
-            tt = self._plane_t[j0] + s * (self._plane_t[j0 + 1] - self._plane_t[j0])
-            better = d < best_d
-            best_d = np.where(better, d, best_d)
-            best_t = np.where(better, tt, best_t)
-        return np.mod(best_t, self.period).reshape(shape), best_d.reshape(shape)
+        tau = self._plane_t[np.argmin(d2, axis=1)]
+        c, h, w = self.scale
+        dt = self._plane_t[1]
+        tau0 = tau
+        for _ in range(2):
+            s = self.wrap(tau)
+            cx = (self._theta_spline(s) - c) / h - p[:, 0]
+            cy = self._dtheta_spline(s) / w - p[:, 1]
+            dx, dy = self._theta_spline(s, 1) / h, self._dtheta_spline(s, 1) / w
+            ddx, ddy = self._theta_spline(s, 2) / h, self._dtheta_spline(s, 2) / w
+            g = cx * dx + cy * dy
+            dg = dx * dx + dy * dy + cx * ddx + cy * ddy
+            step = -g / np.where(dg > 0, dg, dx * dx + dy * dy)
+            tau = np.clip(tau + step, tau0 - dt, tau0 + dt)
+        s = self.wrap(tau)
+        dist = np.hypot((self._theta_spline(s) - c) / h - p[:, 0], self._dtheta_spline(s) / w - p[:, 1])
+        return s.reshape(shape), dist.reshape(shape)
 
-    def distance(self, q: npt.ArrayLike, dq: npt.ArrayLike, *, samples: int = 1024) -> NDArray[np.float64]:
-        """Euclidean distance of full states (q, dq) to the orbit's closest sample in R^{2n}.
+    def distance(self, q: npt.ArrayLike, dq: npt.ArrayLike, *, samples: int = 512) -> NDArray[np.float64]:
+        """Euclidean distance of full states (q, dq) to the orbit in R^{2n}, shape q.shape[:-1].
 
-        Shape q.shape[:-1]; mixes [rad] and [rad/s] as they are. Resolution: the orbit's sample spacing.
+        Nearest of ``samples`` orbit samples, refined on the two adjacent chords. Mixes [rad] and
+        [rad/s] as they are.
         """
-        ts = np.linspace(0.0, self.period, samples, endpoint=False)
+        ts = np.linspace(0.0, self.period, samples + 1)
         qs, dqs = self.state(ts)
         X = np.concatenate([qs, dqs], axis=-1)
         x = np.concatenate([np.asarray(q, float), np.asarray(dq, float)], axis=-1)
         shape = x.shape[:-1]
         x = x.reshape(-1, X.shape[1])
-        d = np.sqrt(((x[:, None, :] - X[None]) ** 2).sum(-1)).min(axis=1)
-        return d.reshape(shape)
+        k = np.argmin(((x[:, None, :] - X[None, :samples]) ** 2).sum(-1), axis=1)
+        best = np.full(x.shape[0], np.inf)
+        for j in (np.mod(k - 1, samples), k):
+            a, ab = X[j], X[j + 1] - X[j]
+            s = np.clip(((x - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+            best = np.minimum(best, np.sqrt(((a + s[:, None] * ab - x) ** 2).sum(-1)))
+        return best.reshape(shape)
 
 
 def periodic_orbit(
@@ -168,7 +178,7 @@ def periodic_orbit(
     samples: int = 401,
     step: float = 2e-4,
     margin: float = 0.5,
-    plane_samples: int = 2048,
+    plane_samples: int = 256,
 ) -> Orbit:
     """The rocking orbit of eq. (12) from rest at ``theta0``.
 

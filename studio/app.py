@@ -60,12 +60,13 @@ class Studio:
         restore: what to do with an autosaved session that differs from ``doc``: offer it ('ask'),
             restore it ('yes') or ignore it ('no').
         coalesce: seconds within which edits of one slider make one undo step.
+        with_controller: run the controller's slow part (off: faster tests and benchmarks).
     """
 
     def __init__(self, robot: Robot, doc: GaitDocument, *, gait_path: str | Path | None = None,
                  robot_path: str | Path | None = None, host: str = "127.0.0.1", port: int = 8080,
                  autosave: Path | None = None, restore: Literal["ask", "yes", "no"] = "ask",
-                 coalesce: float = 0.6):
+                 coalesce: float = 0.6, with_controller: bool = True):
         self.robot = robot
         self.gait_path = Path(gait_path) if gait_path is not None else None
         self.robot_path = Path(robot_path) if robot_path is not None else DEFAULT_ROBOT
@@ -89,6 +90,8 @@ class Studio:
         self._submitted_at: dict[int, float] = {}
         self._t = 0.0
         self._closed = threading.Event()
+        self._controller_reason = controller.unavailable_reason() if with_controller else \
+            "controller disabled for this session"
 
         self.server = viser.ViserServer(host=host, port=port, label="SemiQuad Studio", verbose=False)
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
@@ -238,7 +241,7 @@ class Studio:
         self.gui_files.motion_csv.on_click(lambda e: self._download(e, "csv"))
         self.gui_files.motion_mat.on_click(lambda e: self._download(e, "mat"))
         self.gui_files.upload.on_upload(self._on_upload)
-        reason = controller.unavailable_reason()
+        reason = self._controller_reason
         note = reason or "controller: computing after each edit (background)"
         self.gui_ctrl.info.content = note
         self.gui_plots.controller_note.content = note
@@ -431,7 +434,7 @@ class Studio:
             self.neighbours = nb
             self._set_chart("portrait", plots.portrait(fast, nb))
         progress(35.0)
-        reason = controller.unavailable_reason()
+        reason = self._controller_reason
         ctrl = None
         if reason is None:
             d = fast.design

@@ -85,6 +85,7 @@ class Design:
                 fixed.append((name, tuple(tuple(map(float, r)) for r in cs.coeffs), cs.phase))
         ends = _segment_ends(robot, g)
         switches = []
+        segments = list(g.segments)
         for i, s in enumerate(g.segments):
             nxt = g.segments[i + 1] if i + 1 < len(g.segments) else None
             if nxt is not None and nxt.mirrored == s.mirrored and nxt.start_theta is None:
@@ -92,7 +93,12 @@ class Design:
                 if th is None:
                     th = ends[i] if ends else float((g.constraint_set(s).definition or {}).get("theta0", 0.0))
                 switches.append(Switch(i, s.until, round(float(th), 6)))
-        return cls(tuple(sets), tuple(fixed), tuple(g.segments), tuple(switches), float(g.mu),
+                segments[i] = dataclasses.replace(s, until="turning", theta_switch=None)  # the Switch owns it
+        lin = {s.name: s for s in sets}
+        first = segments[0]
+        if first.set in lin and not first.mirrored and first.start_theta == lin[first.set].theta0:
+            segments[0] = dataclasses.replace(first, start_theta=None)  # follows the set's theta0
+        return cls(tuple(sets), tuple(fixed), tuple(segments), tuple(switches), float(g.mu),
                    name=g.name, notes=g.notes)
 
     @property
@@ -207,10 +213,11 @@ class Design:
                 segs[w.segment] = dataclasses.replace(s, until="theta", theta_switch=w.theta_switch)
             else:
                 segs[w.segment] = dataclasses.replace(s, until=w.until, theta_switch=None)
-        # segment 0 starts at C.theta0 of its set when that set is linear (the thesis's start)
+        # segment 0 starts from rest at its linear set's theta0 (the thesis's start) unless the file
+        # gave another start
         first = segs[0]
         lin = {s.name: s for s in self.sets}
-        if first.set in lin and not first.mirrored:
+        if first.start_theta is None and first.set in lin and not first.mirrored:
             segs[0] = dataclasses.replace(first, start_theta=lin[first.set].theta0)
         return Gait(sets=self.constraint_sets(), segments=tuple(segs), mu=self.mu, name=self.name, notes=self.notes)
 

@@ -1,0 +1,264 @@
+"""The studio's pipeline driven headless through its GUI handles (assigning .value runs callbacks)."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+import semiquad as sq
+from semiquad.gaitfile import load_gait
+from studio.__main__ import is_local, main
+from studio.app import Studio
+from studio.state import read_session
+
+TIMEOUT = 120.0
+
+
+@pytest.fixture(scope="module")
+def robot() -> sq.Robot:
+    return sq.Robot.load()
+
+
+@pytest.fixture(scope="module")
+def studio(robot, tmp_path_factory):
+    s = Studio(robot, load_gait(), port=0, autosave=tmp_path_factory.mktemp("state") / "session.json",
+               coalesce=0.0, with_controller=False)
+    assert s.wait_idle(TIMEOUT)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def fresh(studio):
+    """The module's studio back at the loaded file, idle."""
+    studio.reset()
+    assert studio.wait_idle(TIMEOUT)
+    assert studio.state.design == studio.state.loaded
+    return studio
+
+
+def chart(s: Studio, name: str) -> tuple[np.ndarray, ...]:
+    return tuple(np.array(a) for a in s.gui_plots.charts[name].data)
+
+
+def pose(s: Studio) -> np.ndarray:
+    return np.array([h.wxyz for h in s.scene.links] + [s.scene.root.position], dtype=object)
+
+
+def same(a, b) -> bool:
+    return len(a) == len(b) and all(np.array_equal(x, y, equal_nan=True) for x, y in zip(a, b))
+
+
+def test_startup_publishes_every_plot(fresh):
+    assert fresh.good is not None and not fresh.stale
+    for name in ("portrait", "alpha", "beta", "gamma", "forces", "friction", "torques", "swing"):
+        data = chart(fresh, name)
+        assert len(data) >= 2 and np.isfinite(data[1]).any(), name
+    assert fresh.neighbours and all(len(v) > 0 for v in fresh.neighbours.values())
+    assert 'class="sq-check"' in fresh.gui_plots.feasibility.content
+    assert abs(fresh.good.gait.period - 4.78) < 0.05
+
+
+def test_one_slider_per_value(fresh):
+    inputs = fresh.all_inputs()
+    assert set(inputs) == set(fresh.state.design.keys())
+    h = inputs["C1.phi0.2"]
+    assert h.step <= 1e-3
+
+
+def test_edit_changes_plots_and_robot_pose(fresh):
+    before_plot = chart(fresh, "portrait")
+    before_torque = chart(fresh, "torques")
+    fresh.show_time(0.0)
+    before_pose = [np.array(h.wxyz) for h in fresh.scene.links]
+    fresh.all_inputs()["C1.phi0.0"].value = 0.56  # runs the callback synchronously
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.state.design.value("C1.phi0.0") == 0.56
+    assert fresh.good.design.value("C1.phi0.0") == 0.56
+    assert not same(chart(fresh, "portrait"), before_plot)
+    assert not same(chart(fresh, "torques"), before_torque)
+    after_pose = [np.array(h.wxyz) for h in fresh.scene.links]
+    assert not all(np.allclose(a, b) for a, b in zip(before_pose, after_pose))
+
+
+def test_bad_edit_reports_and_keeps_last_good(fresh):
+    good = fresh.good
+    before = chart(fresh, "portrait")
+    fresh.all_inputs()["C1.thetap"].value = fresh.state.design.value("C1.theta0")  # eq. 36 undefined
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.stale and fresh.good is good
+    msg, kind = fresh.status
+    assert kind == "error" and "theta0 and thetap must differ" in msg and "stale" in msg
+    assert "Traceback" not in fresh.gui_status.html.content
+    assert same(chart(fresh, "portrait"), before)
+    assert "stale" in fresh.gui_plots.feasibility.content
+
+
+def test_no_oscillation_is_diagnosed(fresh):
+    fresh.edit("C1.theta0", 3.15)
+    assert fresh.wait_idle(TIMEOUT)
+    msg, kind = fresh.status
+    assert kind == "error" and "diagnosis" in msg and fresh.stale
+
+
+def test_undo_restores_values_and_plots(fresh):
+    before = chart(fresh, "portrait")
+    fresh.all_inputs()["C2.phip.1"].value = 2.15
+    assert fresh.wait_idle(TIMEOUT)
+    assert not same(chart(fresh, "portrait"), before)
+    fresh.gui_history.undo.value = True  # a click
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.all_inputs()["C2.phip.1"].value == pytest.approx(2.1)
+    assert fresh.state.design == fresh.state.loaded
+    assert same(chart(fresh, "portrait"), before)
+    fresh.redo()
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.all_inputs()["C2.phip.1"].value == 2.15
+
+
+def test_switching_surface_at_theta(fresh):
+    fresh.all_inputs()["seg0.until"].value = "theta"
+    assert not fresh.all_inputs()["seg0.theta_switch"].disabled
+    fresh.all_inputs()["seg0.theta_switch"].value = 2.905
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.published == fresh.state.revision
+    if fresh.good.design == fresh.state.design:
+        assert fresh.good.gait.segments[0].swing.end == "switch"
+        assert fresh.good.gait.segments[0].swing.theta_end == pytest.approx(2.905)
+    else:  # switching early with speed left can make a later segment fail: a diagnosis, not a crash
+        assert fresh.stale and "segment" in fresh.status[0]
+
+
+def test_every_edit_is_autosaved(fresh):
+    fresh.edit("mu", 0.42)
+    s = read_session(fresh.state._autosave)
+    assert s is not None and s.design == fresh.state.design
+
+
+def test_restore_offer_round_trip(robot, tmp_path):
+    path = tmp_path / "session.json"
+    a = Studio(robot, load_gait(), port=0, autosave=path, coalesce=0.0, with_controller=False)
+    try:
+        a.edit("C1.phi0.3", 0.6)
+        edited = a.state.design
+    finally:
+        a.close()
+    b = Studio(robot, load_gait(), port=0, autosave=path, restore="ask", coalesce=0.0, with_controller=False)
+    try:
+        assert b.state.design == b.state.loaded  # only offered
+        _, yes, _ = b.gui_status.restore_folder
+        yes.value = True  # click "Restore it"
+        assert b.wait_idle(TIMEOUT)
+        assert b.state.design == edited
+        assert b.all_inputs()["C1.phi0.3"].value == 0.6
+        assert b.good.design == edited
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("content, reason", [
+    (b"{" + b" " * 1_000_001 + b"}", "over the 1 MB limit"),
+    (b"\x89PNG not json", "not valid JSON"),
+    (json.dumps({"schema": "semiquad.gait", "schema_version": 1, "sets": []}).encode(), "non-empty list"),
+    (b'{"schema": "semiquad.gait", "schema_version": 99}', "newer schema"),
+])
+def test_bad_uploads_leave_the_state_exactly_as_it_was(fresh, content, reason):
+    fresh.edit("C1.theta0", 2.896)
+    assert fresh.wait_idle(TIMEOUT)
+    design, rev, good = fresh.state.design, fresh.state.revision, fresh.good
+    saved = fresh.state._autosave.read_bytes()
+    res = fresh.load_upload("bad.json", content)
+    assert not res.ok and reason in res.message
+    assert fresh.state.design is design and fresh.state.revision == rev and fresh.good is good
+    assert fresh.state._autosave.read_bytes() == saved
+    assert fresh.status[1] == "error" and "refused" in fresh.status[0]
+
+
+def test_upload_of_wrong_robot_size_is_refused(fresh):
+    doc = json.loads(fresh.export_gait())
+    doc["robot"]["links"] = 3
+    res = fresh.load_upload("three.json", json.dumps(doc).encode())
+    assert not res.ok
+
+
+def test_export_reimports_to_the_same_state(fresh):
+    fresh.edit("C2.phi0.2", 0.1)
+    fresh.edit("seg2.until", "theta")
+    assert fresh.wait_idle(TIMEOUT)
+    exported = fresh.export_gait()
+    design = fresh.state.design
+    fresh.reset()
+    assert fresh.wait_idle(TIMEOUT)
+    res = fresh.load_upload("exported.json", exported)
+    assert res.ok, res.message
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.state.design == design
+    assert fresh.export_gait() == exported
+
+
+def test_motion_downloads(fresh):
+    csv = fresh.export_motion("csv").decode()
+    header = csv.splitlines()[0].split(",")
+    assert header[:4] == ["t", "segment", "theta", "dtheta"]
+    table = np.loadtxt(io.StringIO(csv), delimiter=",", skiprows=1)
+    assert table.shape[1] == len(header) and np.isclose(table[-1, 0], fresh.good.gait.period)
+    from scipy.io import loadmat
+
+    m = loadmat(io.BytesIO(fresh.export_motion("mat")))
+    assert "q" in m and m["q"].shape[1] == 5
+
+
+def test_playback_moves_the_robot(fresh):
+    fresh.gui_play.time.value = 0.0
+    p0 = np.array(fresh.scene.root.position)
+    fresh.gui_play.time.value = 3.5  # the hind step: stance on the front foot, the hind foot lifts
+    assert not np.allclose(np.array(fresh.scene.root.position), p0)
+    fresh.gui_play.playing.value = True
+    assert fresh.gui_play.time.disabled
+    fresh.gui_play.playing.value = False
+    assert not fresh.gui_play.time.disabled
+
+
+def test_controller_panel_is_clean_when_disabled(fresh):
+    assert "controller disabled" in fresh.gui_plots.controller_note.content
+    fresh.gui_play.source.value = "closed loop"
+    assert "no closed-loop run" in fresh.status[0]
+    fresh.gui_play.source.value = "gait"
+
+
+def test_controller_fills_in_when_available(robot):
+    from studio.controller import unavailable_reason
+
+    if unavailable_reason() is not None:
+        pytest.skip(unavailable_reason())
+    s = Studio(robot, load_gait(), port=0, autosave=None, coalesce=0.0)
+    try:
+        assert s.wait_idle(300)
+        assert s.control is not None and s.control.duration > 0
+        assert "Floquet multipliers" in s.gui_plots.multipliers.content
+        assert np.isfinite(chart(s, "convergence")[1]).any()
+        # a newer edit drops the stale background work: what is shown is the newest design's
+        s.edit("R", 2.0)
+        s.edit("R", 3.0)
+        assert s.wait_idle(300)
+        assert s.slow_published == s.state.revision
+    finally:
+        s.close()
+
+
+def test_cli_fails_before_serving(tmp_path, capsys):
+    assert main([str(tmp_path / "missing.json")]) == 2
+    assert "no such gait file" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{nope")
+    assert main([str(bad)]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    assert main(["--robot", str(tmp_path / "none.toml")]) == 2
+
+
+def test_local_hosts():
+    assert is_local("127.0.0.1") and is_local("localhost") and is_local("::1")
+    assert not is_local("0.0.0.0") and not is_local("192.168.1.2")

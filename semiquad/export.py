@@ -45,7 +45,7 @@ def to_mjcf(params: RobotParams, *, timestep: float = 1e-3) -> str:
         ]
         indent += "  "
     lines.append(f'{indent}<site name="swing_foot" pos="{_f(l[-1])} 0 0"/>')
-    for k in range(n - 1, -1, -1):
+    for _ in range(n):
         indent = indent[:-2]
         lines.append(f"{indent}</body>")
     lines.append("  </worldbody>")

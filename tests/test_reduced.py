@@ -7,7 +7,7 @@ import pytest
 
 import semiquad as sq
 from semiquad import reduced as rd
-from semiquad.constraints import linear_constraints, polynomial_constraints
+from semiquad.constraints import polynomial_constraints
 from semiquad.gait import thesis_sets
 
 

@@ -1,0 +1,129 @@
+"""Periodic Riccati solvers (section 5.2): residuals, periodicity, agreement, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_are
+
+from semiquad.errors import SemiQuadError
+from semiquad.gait import thesis_sets
+from semiquad.orbit import periodic_orbit
+from semiquad.riccati import (
+    NoStabilizingSolutionError,
+    RiccatiError,
+    closed_loop_multipliers,
+    solve_backward,
+    solve_one_shot,
+    transverse_weights,
+)
+from semiquad.transverse import transverse_linearization
+
+
+class Sampled:
+    """A periodic system given by functions of t (vectorized)."""
+
+    def __init__(self, period, A, B):
+        self.period, self._A, self._B = period, A, B
+
+    def A(self, t):
+        return self._A(np.atleast_1d(np.asarray(t, float)))
+
+    def B(self, t):
+        return self._B(np.atleast_1d(np.asarray(t, float)))
+
+
+@pytest.fixture(scope="module")
+def c1_lin(semiquad_robot):
+    return transverse_linearization(periodic_orbit(semiquad_robot, thesis_sets()["C1"], 2.895), samples=400)
+
+
+@pytest.fixture(scope="module")
+def c1_one_shot(c1_lin):
+    return solve_one_shot(c1_lin, steps=300)
+
+
+def test_time_invariant_case_is_the_algebraic_riccati_solution(rng):
+    m, p = 4, 2
+    A0 = rng.normal(size=(m, m)) - 1.5 * np.eye(m)  # the backward baseline converges in a few periods
+    B0 = rng.normal(size=(m, p))
+    Q = np.diag(rng.uniform(0.5, 2.0, m))
+    R = np.diag(rng.uniform(0.5, 2.0, p))
+    sys_ = Sampled(2.0, lambda t: np.broadcast_to(A0, t.shape + A0.shape), lambda t: np.broadcast_to(B0, t.shape + B0.shape))
+    P_are = solve_continuous_are(A0, B0, Q, R)
+    for sol in (solve_one_shot(sys_, Q, R, steps=100), solve_backward(sys_, Q, R, steps=100)):
+        np.testing.assert_allclose(sol.P, np.broadcast_to(P_are, sol.P.shape), rtol=1e-6, atol=1e-8)
+        mu = np.exp(np.linalg.eigvals(A0 - B0 @ np.linalg.solve(R, B0.T @ P_are)) * 2.0)
+        np.testing.assert_allclose(np.sort(np.abs(sol.multipliers)), np.sort(np.abs(mu)), rtol=1e-5)
+
+
+def test_one_shot_on_c1(c1_lin, c1_one_shot):
+    s = c1_one_shot
+    m = c1_lin.n_states
+    assert s.residual < 1e-4
+    assert s.periodicity < 1e-6
+    assert s.multipliers.shape == (m,)
+    assert np.all(np.abs(s.multipliers) < 1.0)
+    # the Hamiltonian's stable multipliers are the closed loop's (section 5.2)
+    inside = np.sort(np.abs(s.hamiltonian_multipliers))[:m]
+    np.testing.assert_allclose(np.sort(np.abs(s.multipliers)), inside, rtol=1e-3)
+    # symplectic monodromy: multipliers come in pairs mu, 1/mu
+    h = np.sort(np.abs(s.hamiltonian_multipliers))
+    np.testing.assert_allclose(h[:m] * h[::-1][:m], 1.0, rtol=1e-6)
+    # P symmetric positive definite along the period
+    np.testing.assert_allclose(s.P, np.swapaxes(s.P, 1, 2), atol=1e-9 * np.abs(s.P).max())
+    assert np.linalg.eigvalsh(s.P).min() > 0
+
+
+def test_solvers_agree_on_c1(c1_lin, c1_one_shot):
+    b = solve_backward(c1_lin, steps=300)
+    assert b.residual < 1e-4 and b.periodicity < 1e-6
+    scale = np.abs(c1_one_shot.P).max(axis=(1, 2))[:, None, None]
+    np.testing.assert_allclose(b.P / scale, c1_one_shot.P / scale, atol=1e-6)
+    np.testing.assert_allclose(np.abs(b.multipliers), np.abs(c1_one_shot.multipliers), rtol=1e-4)
+
+
+def test_gain_interpolation_and_multipliers(c1_lin, c1_one_shot):
+    K = c1_one_shot.gain(c1_one_shot.t[:5])
+    np.testing.assert_allclose(K, c1_one_shot.K[:5], atol=1e-10 * np.abs(c1_one_shot.K).max())
+    mu = closed_loop_multipliers(c1_lin, c1_one_shot.gain, steps=600)
+    np.testing.assert_allclose(np.abs(mu), np.abs(c1_one_shot.multipliers), rtol=1e-4)
+
+
+def _modified(lin, first_row_A, zero_b1=True):
+    def A(t):
+        a = lin.A(t).copy()
+        a[..., 0, :] = first_row_A
+        return a
+
+    def B(t):
+        b = lin.B(t).copy()
+        if zero_b1:
+            b[..., 0, :] = 0.0
+        return b
+
+    return Sampled(lin.period, A, B)
+
+
+def test_uncontrollable_neutral_mode_raises(c1_lin):
+    """I decoupled from y and v: its multiplier 1 stays on the unit circle."""
+    sys_ = _modified(c1_lin, np.zeros(c1_lin.n_states))
+    with pytest.raises(NoStabilizingSolutionError, match="multipliers") as e:
+        solve_one_shot(sys_, steps=100)
+    assert isinstance(e.value, SemiQuadError) and isinstance(e.value, RuntimeError)
+    assert np.any(np.isclose(np.abs(e.value.multipliers), 1.0, atol=1e-6))
+
+
+def test_uncontrollable_unstable_mode_raises(c1_lin):
+    row = np.zeros(c1_lin.n_states)
+    row[0] = 0.5  # I' = 0.5 I: unstable and out of reach of v
+    with pytest.raises(NoStabilizingSolutionError, match="singular"):
+        solve_one_shot(_modified(c1_lin, row), steps=100)
+
+
+def test_weight_shapes_are_checked(c1_lin):
+    Q, R = transverse_weights(5)
+    with pytest.raises(RiccatiError, match=r"Q; expected \(9, 9\) but found \(8, 8\)"):
+        solve_one_shot(c1_lin, Q[:8, :8], R)
+    with pytest.raises(RiccatiError, match="positive definite"):
+        solve_one_shot(c1_lin, Q, -R)

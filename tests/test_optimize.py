@@ -1,0 +1,100 @@
+"""Step optimisation (thesis section 4.2.2): scores recomputed independently, constraints, progress."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from semiquad.gait import compute_gait
+from semiquad.gaitfile import dumps_gait, loads_gait
+from semiquad.optimize import OptimizeError, StepEvaluator, StepProblem, optimize_step
+from semiquad.reduced import integrate
+
+
+@pytest.fixture(scope="module")
+def leap(semiquad_robot):
+    calls = []
+    res = optimize_step(semiquad_robot, StepProblem(), seed=1, maxiter=3, popsize=4,
+                        progress=lambda i, b: calls.append((i, b)))
+    return res, calls
+
+
+def _max_speed_sum(result) -> float:
+    return max(float(np.max(np.abs(s.profile.dq).sum(axis=1))) for s in result.segments)
+
+
+def test_leap_improves_and_respects_constraints(semiquad_robot, leap):
+    res, calls = leap
+    assert res.feasible
+    # the thesis-like start is worse than what the optimiser found (it is in the first population)
+    ev = StepEvaluator(semiquad_robot, StepProblem())
+    assert res.score < ev.evaluate(ev.thesis_x0()).score
+    # recompute from the gait file alone: the score, touchdown, and the sanity checks by hand
+    doc = loads_gait(dumps_gait(res.document()))
+    g = compute_gait(semiquad_robot, doc.gait)
+    assert res.score == pytest.approx(_max_speed_sum(g), rel=1e-9)
+    assert g.segments[1].swing.end == "touchdown"
+    lim = semiquad_robot.params.limits
+    for s in g.segments:
+        p = s.profile
+        assert np.all(p.q >= lim.q_min) and np.all(p.q <= lim.q_max)
+        assert np.all(np.abs(p.dq) <= lim.dq_max)
+        assert np.all(p.swing_foot[:, 1] >= -1e-3)
+        assert np.all(p.F[:, 1] > 0)
+    # continuity at the switch, by construction of the linear set
+    np.testing.assert_allclose(g.segments[0].profile.q[-1], g.segments[1].profile.q[0], atol=1e-9)
+
+
+def test_progress_is_monotone(leap):
+    res, calls = leap
+    assert [i for i, _ in calls] == list(range(1, res.iterations + 1)) and res.iterations == 3
+    best = [b for _, b in calls]
+    assert all(b1 <= b0 for b0, b1 in zip(best, best[1:]))
+    assert best[-1] == res.score
+
+
+def test_seeded_and_interruptible(semiquad_robot, leap):
+    res, _ = leap
+    again = optimize_step(semiquad_robot, StepProblem(), seed=1, maxiter=3, popsize=4)
+    np.testing.assert_array_equal(again.x, res.x)
+    stop = optimize_step(semiquad_robot, StepProblem(), seed=1, maxiter=50, popsize=4, progress=lambda i, b: i < 1)
+    assert stop.interrupted and stop.iterations == 1 and stop.best.gait is not None
+    ev = threading.Event()
+    ev.set()
+    cancelled = optimize_step(semiquad_robot, StepProblem(), seed=1, maxiter=50, popsize=4, cancel=ev)
+    assert cancelled.interrupted and cancelled.evaluations == 0
+
+
+def test_cubic_step_lands_at_the_explicit_step_length(semiquad_robot):
+    L = 0.08
+    prob = StepProblem(second="cubic", step_length=L, criteria={"impact_speed": 1.0}, end_theta=2.79)
+    res = optimize_step(semiquad_robot, prob, seed=0, maxiter=2, popsize=3)
+    assert res.feasible
+    g = compute_gait(semiquad_robot, res.best.gait)
+    assert g.step_lengths[0] == pytest.approx(L, abs=2e-3)
+    assert res.score == pytest.approx(abs(g.segments[1].profile.swing_foot_velocity[-1, 1]), rel=1e-9)
+
+
+def test_balanced_step_is_abortable(semiquad_robot):
+    prob = StepProblem(kind="balanced", criteria={"max_speed_sum": 1.0})
+    res = optimize_step(semiquad_robot, prob, seed=0, maxiter=2, popsize=3)
+    assert res.feasible
+    g = compute_gait(semiquad_robot, res.best.gait)
+    seg = g.segments[1]
+    # from rest at touchdown the second set rocks back towards the switch (time domain, independent)
+    sol = integrate(semiquad_robot, seg.constraints, seg.swing.theta_end, 0.0, t_max=0.3, stop_at=())
+    assert (sol.theta[-1] - seg.swing.theta_end) * seg.swing.direction < 0
+    assert abs(seg.profile.swing_foot_velocity[-1]).max() <= 0.05
+
+
+def test_problem_rules():
+    with pytest.raises(OptimizeError, match="unknown criterion 'speed'"):
+        StepProblem(criteria={"speed": 1.0})
+    with pytest.raises(OptimizeError, match="needs target_step_length"):
+        StepProblem(criteria={"step_length": 1.0})
+    with pytest.raises(OptimizeError, match="needs the explicit step_length"):
+        StepProblem(second="cubic")
+    with pytest.raises(OptimizeError, match="kind: expected 'leap' or 'balanced'"):
+        StepProblem(kind="hop")

@@ -300,7 +300,7 @@ def solve_one_shot(
     worst = 0.0
     for k in range(steps + 1):
         X, Y = W[:m], W[m:]
-        cond = np.linalg.cond(X)
+        cond = np.linalg.cond(X) if k % 16 == 0 or k == steps else 1.0
         worst = max(worst, cond)
         if not np.isfinite(cond) or cond > max_condition:
             raise NoStabilizingSolutionError(

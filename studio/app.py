@@ -97,6 +97,8 @@ class Studio:
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
         self.scene = RobotScene.build(self.server, robot.params.l)
+        self.server.initial_camera.position = (0.45, -1.7, 0.6)
+        self.server.initial_camera.look_at = (0.3, 0.0, 0.1)
         self._build_gui(design)
         self.fast = LatestWorker(self._run_fast, name="studio-fast")
         self.slow = LatestWorker(self._run_slow, name="studio-background")
@@ -413,6 +415,9 @@ class Studio:
         h = self.gui_plots.charts[name]
         if tuple(h.series) != pd.series:
             h.series = pd.series
+        scales = pd.scales or plots.X_LINEAR
+        if h.scales != scales:
+            h.scales = scales
         h.data = pd.data
 
     def _run_slow(self, fast: FastResult, token: Token) -> None:

@@ -244,7 +244,7 @@ def build_plots(gui: viser.GuiApi) -> PlotsPanel:
                 pd = plots.empty_plot(labels)
                 legend = {"show": False} if name == "portrait" else None
                 charts[name] = gui.add_uplot(pd.data, pd.series, title=title, aspect=1.25 if name == "portrait"
-                                             else 1.8, legend=legend)
+                                             else 1.8, legend=legend, scales=plots.X_LINEAR)
             if k == 3:
                 mult = gui.add_markdown("Floquet multipliers: -")
     panel.dock_left()

@@ -23,10 +23,20 @@ Data = tuple[NDArray[np.float64], ...]
 
 @dataclass(frozen=True)
 class PlotData:
-    """One chart's update: the arrays (x first) and the matching series configs."""
+    """One chart's update: the arrays (x first), the matching series configs and the scales."""
 
     data: Data
     series: tuple[dict, ...]
+    scales: dict | None = None
+
+
+X_LINEAR = {"x": {"time": False}}  # uPlot's x scale is a time axis by default
+
+
+def symmetric_scales(ymax: float) -> dict:
+    """Linear x; y fixed to [-ymax, ymax] (uPlot's auto range does not skip NaN gaps)."""
+    y = float(np.ceil(ymax * 1e3) / 1e3) if np.isfinite(ymax) and ymax > 0 else 1.0
+    return {"x": {"time": False}, "y": {"auto": False, "range": [-y, y]}}
 
 
 def _color(k: int) -> str:
@@ -82,7 +92,7 @@ def portrait(fast: FastResult, neighbours: dict[str, list[Orbit]] | None = None)
                     curves.append((style, np.array([]), np.array([])))
     lo, hi = float(fast.theta[0]), float(fast.theta[-1])
     ys = [np.max(np.abs(c[2])) for c in curves if len(c[2])]
-    ymax = 1.1 * max(ys) if ys else 1.0
+    ymax = 1.15 * max(ys) if ys else 1.0
     specials = [float(e.theta) for eqs in fast.equilibria.values() for e in eqs]
     vertical = []
     turning = False
@@ -124,9 +134,11 @@ def portrait(fast: FastResult, neighbours: dict[str, list[Orbit]] | None = None)
                     col[np.argmin(np.abs(x - e.theta))] = 0.0
         data.append(col)
         c = "#2ca02c" if stable else "#ff7f0e"
-        series.append({"label": "stable equilibrium" if stable else "unstable equilibrium", "stroke": c,
-                       "width": 1, "points": {"show": True, "size": 10, "stroke": c, "fill": c}})
-    return PlotData(tuple(data), tuple(series))
+        # a transparent line: canvas skips NaN points, so a visible line would join the markers
+        series.append({"label": "stable equilibrium" if stable else "unstable equilibrium",
+                       "stroke": "rgba(0,0,0,0)", "width": 1,
+                       "points": {"show": True, "size": 10, "stroke": c, "fill": c}})
+    return PlotData(tuple(data), tuple(series), symmetric_scales(ymax))
 
 
 # --- alpha, beta, gamma ----------------------------------------------------------------------------

@@ -1,0 +1,59 @@
+"""Fixtures for the real-browser tests: Debian's chromium driven by pytest-playwright.
+
+Never ``playwright install``: the browser is /usr/bin/chromium (``make test`` installs it with apt).
+The studio under test serves on 127.0.0.1 at a free port, without autosave.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+READY = "() => !document.body.innerText.includes('Connecting') && document.querySelector('canvas') !== null"
+
+
+def pytest_collection_modifyitems(config, items):
+    here = Path(__file__).parent
+    for item in items:
+        if here in Path(str(item.fspath)).parents:
+            item.add_marker(pytest.mark.browser)
+            if not CHROMIUM.exists():
+                item.add_marker(pytest.mark.skip(reason=f"{CHROMIUM} is missing (make browser-deps installs it)"))
+
+
+@pytest.fixture(scope="session")
+def browser_type_launch_args(browser_type_launch_args):
+    return {**browser_type_launch_args, "executable_path": str(CHROMIUM), "headless": True, "args": ARGS}
+
+
+@pytest.fixture(scope="session")
+def browser_context_args(browser_context_args):
+    return {**browser_context_args, "viewport": {"width": 1500, "height": 950}, "accept_downloads": True}
+
+
+@pytest.fixture(scope="module")
+def studio():
+    os.environ.setdefault("SEMIQUAD_CACHE", str(Path.home() / ".cache" / "semiquad"))
+    import semiquad as sq
+    from semiquad.gaitfile import load_gait
+    from studio.app import Studio
+
+    s = Studio(sq.Robot.load(), load_gait(), host="127.0.0.1", port=0, autosave=None, coalesce=0.0,
+               with_controller=False)
+    assert s.wait_idle(120)
+    yield s
+    s.close()
+
+
+def open_studio(page, studio) -> None:
+    """Load the page and wait until it is connected, the canvas exists and the charts are up."""
+    page.goto(studio.url)
+    page.wait_for_function(READY, timeout=60_000)
+    uuid = studio.gui_plots.charts["portrait"]._impl.uuid
+    page.wait_for_function("(u) => !!(window.__viserTestpoints && window.__viserTestpoints.uplots"
+                           " && window.__viserTestpoints.uplots[u])", arg=uuid, timeout=60_000)

@@ -247,6 +247,15 @@ def _finish(system, method, t, P, Q, R, tic, hmult, periods, check_steps):
     solve_time = time.perf_counter() - tic
     Ks = _periodic_spline(t, K)
     mult = closed_loop_multipliers(system, lambda tt: Ks(np.mod(tt, system.period)), steps=check_steps)
+    if np.max(np.abs(mult)) >= 1.0:
+        # a monodromy whose multipliers spread over many decades loses the stable subspace to
+        # round-off: never hand back a gain that does not stabilise
+        raise NoStabilizingSolutionError(
+            f"the {method} solution does not stabilise the system: closed-loop multipliers up to "
+            f"{np.max(np.abs(mult)):.3g} (expected all inside the unit circle); with widely spread "
+            "multipliers use solve_backward or milder weights",
+            mult,
+        )
     periodicity = float(np.linalg.norm(P[-1] - P[0]) / np.linalg.norm(P[0]))
     residual = riccati_residual(system, t, P, Q, R)
     for a in (t, P, K, Q, R):

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from semiquad.codegen import load_model_module
 from semiquad.errors import ModelError
 from semiquad.params import RobotParams
-from semiquad.robot import as_state
+from semiquad.robot import GeneratedCalls, as_state
 
 Contact = Literal["double", "hind", "front", "flight"]
 _FEET = {"double": (0, 5), "hind": (0,), "front": (5,), "flight": ()}
@@ -49,28 +49,29 @@ class FloatingModel:
         self.params = params
         self._p = params.vector()
         self._gen = load_model_module("floating", 5)
+        self._call = GeneratedCalls(self._gen, self._p)
 
     def mass_matrix(self, X: npt.ArrayLike) -> NDArray[np.float64]:
         """M(X), shape (..., 7, 7)."""
-        return self._gen.mass_matrix(as_state(X, 7, "X"), self._p)
+        return self._call("mass_matrix", as_state(X, 7, "X"))
 
     def bias(self, X: npt.ArrayLike, dX: npt.ArrayLike) -> NDArray[np.float64]:
         """C(X, dX) dX + G(X), shape (..., 7)."""
         X = as_state(X, 7, "X")
         dX = as_state(dX, 7, "dX")
-        C = self._gen.coriolis(X, dX, self._p)
-        return np.einsum("...ij,...j->...i", C, dX) + self._gen.gravity(X, self._p)
+        C = self._call("coriolis", X, dX)
+        return np.einsum("...ij,...j->...i", C, dX) + self._call("gravity", X)
 
     def energy(self, X: npt.ArrayLike, dX: npt.ArrayLike) -> NDArray[np.float64]:
         """K + V, shape (...) [J]."""
         X = as_state(X, 7, "X")
-        return self._gen.kinetic_energy(X, as_state(dX, 7, "dX"), self._p) + self._gen.potential_energy(
+        return self._call("kinetic_energy", X, as_state(dX, 7, "dX")) + self._gen.potential_energy(
             X, self._p
         )
 
     def joint_positions(self, X: npt.ArrayLike) -> NDArray[np.float64]:
         """Joint points from the hind foot P_0 to the front foot P_5, shape (..., 6, 2) [m]."""
-        return self._gen.joint_positions(as_state(X, 7, "X"), self._p)
+        return self._call("joint_positions", as_state(X, 7, "X"))
 
     def solve(
         self,
@@ -92,8 +93,8 @@ class FloatingModel:
         M = np.broadcast_to(self.mass_matrix(X), batch + (7, 7))
         h = self.bias(X, dX) - tau
         k = 2 * len(feet)
-        J = self._gen.joint_jacobians(X, self._p)
-        Jd = self._gen.joint_jacobian_dot_dq(X, dX, self._p)
+        J = self._call("joint_jacobians", X)
+        Jd = self._call("joint_jacobian_dot_dq", X, dX)
         A = np.concatenate([np.broadcast_to(J[..., f, :, :], batch + (2, 7)) for f in feet], axis=-2) if feet else np.zeros(batch + (0, 7))
         Ad = np.concatenate([np.broadcast_to(Jd[..., f, :], batch + (2,)) for f in feet], axis=-1) if feet else np.zeros(batch + (0,))
         K = np.zeros(batch + (7 + k, 7 + k))

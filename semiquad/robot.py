@@ -30,6 +30,24 @@ def as_state(x: npt.ArrayLike, n: int, name: str) -> NDArray[np.float64]:
     return a
 
 
+class GeneratedCalls:
+    """Calls a generated function, the one-state variant (``name_1``, plain floats) for 1-D inputs.
+
+    ODE right-hand sides evaluate one state at a time; the float variant is several times faster there.
+    """
+
+    def __init__(self, gen, p: NDArray[np.float64]):
+        self._gen = gen
+        self._p = p
+        self._pl = p.tolist()
+
+    def __call__(self, name: str, *arrays: NDArray[np.float64]) -> NDArray[np.float64]:
+        if all(a.ndim == 1 for a in arrays):
+            r = getattr(self._gen, name + "_1")(*(a.tolist() for a in arrays), self._pl)
+            return np.asarray(r)
+        return getattr(self._gen, name)(*arrays, self._p)
+
+
 class Robot:
     """A planar serial chain pinned at its first, unactuated joint.
 
@@ -42,6 +60,7 @@ class Robot:
         self.n = params.n
         self._p = params.vector()
         self._gen = load_model_module("pinned", self.n)
+        self._call = GeneratedCalls(self._gen, self._p)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> Robot:
@@ -65,11 +84,11 @@ class Robot:
 
     def mass_matrix(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """M(q), shape (..., n, n) [kg m^2]; symmetric positive definite."""
-        return self._gen.mass_matrix(self._q(q), self._p)
+        return self._call("mass_matrix", self._q(q))
 
     def coriolis(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """C(q, dq) of eq. (6), shape (..., n, n); ``C @ dq`` is the velocity term."""
-        return self._gen.coriolis(self._q(q), as_state(dq, self.n, "dq"), self._p)
+        return self._call("coriolis", self._q(q), as_state(dq, self.n, "dq"))
 
     def coriolis_times_dq(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """C(q, dq) dq, shape (..., n) [N m]."""
@@ -78,15 +97,15 @@ class Robot:
 
     def gravity(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """G(q) = dV/dq, shape (..., n) [N m]."""
-        return self._gen.gravity(self._q(q), self._p)
+        return self._call("gravity", self._q(q))
 
     def mass_matrix_derivative(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """dM/dq_k, shape (..., n, n, n), index [k, i, j]."""
-        return self._gen.mass_matrix_derivative(self._q(q), self._p)
+        return self._call("mass_matrix_derivative", self._q(q))
 
     def gravity_jacobian(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """dG/dq, shape (..., n, n)."""
-        return self._gen.gravity_jacobian(self._q(q), self._p)
+        return self._call("gravity_jacobian", self._q(q))
 
     def forward_dynamics(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, u: npt.ArrayLike | None = None
@@ -114,11 +133,11 @@ class Robot:
 
     def kinetic_energy(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """K of eq. (27), shape (...) [J]."""
-        return self._gen.kinetic_energy(self._q(q), as_state(dq, self.n, "dq"), self._p)
+        return self._call("kinetic_energy", self._q(q), as_state(dq, self.n, "dq"))
 
     def potential_energy(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """V of eq. (28), shape (...) [J]; zero with every COM at the stance foot's height."""
-        return self._gen.potential_energy(self._q(q), self._p)
+        return self._call("potential_energy", self._q(q))
 
     def energy(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """K + V, shape (...) [J]."""
@@ -128,11 +147,11 @@ class Robot:
 
     def joint_positions(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """The n+1 joint points from the stance foot (origin) to the swing foot, shape (..., n+1, 2)."""
-        return self._gen.joint_positions(self._q(q), self._p)
+        return self._call("joint_positions", self._q(q))
 
     def joint_jacobians(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """d(joint point)/dq, shape (..., n+1, 2, n)."""
-        return self._gen.joint_jacobians(self._q(q), self._p)
+        return self._call("joint_jacobians", self._q(q))
 
     def joint_velocities_cartesian(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """Velocities of the joint points, shape (..., n+1, 2) [m/s]."""
@@ -149,11 +168,11 @@ class Robot:
 
     def link_coms(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """Link centres of mass (eq. 26), shape (..., n, 2) [m]."""
-        return self._gen.link_com_positions(self._q(q), self._p)
+        return self._call("link_com_positions", self._q(q))
 
     def link_com_jacobians(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """d(link COM)/dq, shape (..., n, 2, n)."""
-        return self._gen.link_com_jacobians(self._q(q), self._p)
+        return self._call("link_com_jacobians", self._q(q))
 
     def com(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """Total centre of mass, shape (..., 2) [m]."""
@@ -180,7 +199,7 @@ class Robot:
         ddq = as_state(ddq, self.n, "ddq")
         m = self.params.m
         acc = np.einsum("...kij,...j->...ki", self.link_com_jacobians(q), ddq)
-        acc = acc + self._gen.link_com_jacobian_dot_dq(q, dq, self._p)
+        acc = acc + self._call("link_com_jacobian_dot_dq", q, dq)
         F = np.einsum("k,...ki->...i", m, acc)
         F[..., 1] += m.sum() * self.params.g
         return F

@@ -33,7 +33,7 @@ def browser_type_launch_args(browser_type_launch_args):
 
 @pytest.fixture(scope="session")
 def browser_context_args(browser_context_args):
-    return {**browser_context_args, "viewport": {"width": 1500, "height": 950}, "accept_downloads": True}
+    return {**browser_context_args, "viewport": {"width": 1280, "height": 800}, "accept_downloads": True}
 
 
 @pytest.fixture(scope="module")
@@ -57,3 +57,14 @@ def open_studio(page, studio) -> None:
     uuid = studio.gui_plots.charts["portrait"]._impl.uuid
     page.wait_for_function("(u) => !!(window.__viserTestpoints && window.__viserTestpoints.uplots"
                            " && window.__viserTestpoints.uplots[u])", arg=uuid, timeout=60_000)
+
+
+@pytest.fixture(scope="module")
+def shared(browser, browser_context_args, studio):
+    """One browser context and page on the studio for the whole module (a page load costs seconds
+    with software WebGL); tests reset the studio, and the page follows over the websocket."""
+    context = browser.new_context(**browser_context_args)
+    page = context.new_page()
+    open_studio(page, studio)
+    yield context, page
+    context.close()

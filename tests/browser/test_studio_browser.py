@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import io
 import json
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -20,10 +22,28 @@ QUAT = """(name) => { const q = window.__viserMutable.nodeRefFromName[name].quat
 
 
 @pytest.fixture
-def fresh(studio):
+def fresh(studio, shared):
     studio.reset()
     assert studio.wait_idle(120)
     return studio
+
+
+@pytest.fixture
+def page(shared, fresh):
+    _, page = shared
+    page.get_by_role("tab", name="Tune").click()
+    page.wait_for_function("() => document.querySelector('[role=\"slider\"]')"
+                           ".getAttribute('aria-valuenow') === '2.895'", timeout=60_000)
+    return page
+
+
+def wait_for(pred, timeout: float = 60.0) -> None:
+    """Wait until ``pred()`` holds (server state reached by websocket messages)."""
+    deadline = time.monotonic() + timeout
+    tick = threading.Event()
+    while not pred():
+        assert time.monotonic() < deadline, "timed out waiting for the studio's state"
+        tick.wait(0.02)
 
 
 def uuid(studio, name: str) -> str:
@@ -37,7 +57,6 @@ def slider(page, label: str):
 
 
 def test_page_loads_and_canvas_renders(page, fresh, tmp_path):
-    open_studio(page, fresh)
     page.wait_for_function("() => !!window.__viserMutable.nodeRefFromName['/robot/hind_shin/hind_thigh/platform']",
                            timeout=60_000)
     canvas = page.locator("canvas").first
@@ -51,7 +70,7 @@ def test_page_loads_and_canvas_renders(page, fresh, tmp_path):
 
 
 def test_slider_updates_plot_and_robot_pose(page, fresh):
-    open_studio(page, fresh)
+    fresh.gui_play.time.value = 0.0
     fresh.show_time(0.0)
     node = "/robot/hind_shin/hind_thigh"
     page.wait_for_function("(n) => !!window.__viserMutable.nodeRefFromName[n]", arg=node, timeout=60_000)
@@ -61,25 +80,23 @@ def test_slider_updates_plot_and_robot_pose(page, fresh):
     s = page.locator('[role="slider"]').nth(1)  # C1 phi0 q2 (the stance knee)
     assert s.get_attribute("aria-valuenow") == "0.53"
     s.focus()
-    for _ in range(20):
+    for _ in range(5):
         s.press("ArrowRight")
-    page.wait_for_function("(s) => s.getAttribute('aria-valuenow') === '0.55'", arg=s.element_handle(),
+    page.wait_for_function("(s) => s.getAttribute('aria-valuenow') === '0.535'", arg=s.element_handle(),
                            timeout=30_000)
+    wait_for(lambda: fresh.state.design.value("C1.phi0.0") == pytest.approx(0.535))  # all keys arrived
     assert fresh.wait_idle(120)
-    assert fresh.state.design.value("C1.phi0.0") == pytest.approx(0.55)
     page.wait_for_function(f"([u, k, b]) => ({FINGERPRINT})([u, k]) !== b", arg=[u, 1, before_plot], timeout=60_000)
-    page.wait_for_function(f"([n, b]) => JSON.stringify(({QUAT})(n)) !== JSON.stringify(b)", arg=[node, before_q],
-                           timeout=60_000)
-    after_q = page.evaluate(QUAT, node)
-    expected = fresh.scene.links[1].wxyz
-    np.testing.assert_allclose(after_q, expected, atol=1e-5)
+    expected = [float(v) for v in fresh.scene.links[1].wxyz]
+    assert not np.allclose(expected, before_q, atol=1e-6)
+    page.wait_for_function(f"([n, e]) => ({QUAT})(n).every((v, i) => Math.abs(v - e[i]) < 1e-5)",
+                           arg=[node, expected], timeout=60_000)
 
 
 def test_export_downloads_a_file_that_reimports(page, fresh):
     fresh.edit("C2.phi0.1", 2.6)
     assert fresh.wait_idle(120)
     design = fresh.state.design
-    open_studio(page, fresh)
     page.get_by_role("tab", name="Files").click()
     with page.expect_download(timeout=60_000) as d:
         page.get_by_role("button", name="Download gait (.json)").click()
@@ -91,12 +108,11 @@ def test_export_downloads_a_file_that_reimports(page, fresh):
     assert fresh.wait_idle(120) and fresh.state.design != design
     page.locator("input[type=file]").set_input_files(path)
     page.wait_for_function("() => document.querySelector('#sq-status').innerText.includes('loaded')", timeout=60_000)
+    wait_for(lambda: fresh.state.design == design)
     assert fresh.wait_idle(120)
-    assert fresh.state.design == design
 
 
 def test_malformed_upload_shows_an_error(page, fresh, tmp_path):
-    open_studio(page, fresh)
     design, rev = fresh.state.design, fresh.state.revision
     bad = tmp_path / "broken.json"
     bad.write_text('{"schema": "semiquad.gait", "schema_version": 1, "sets": [')
@@ -108,8 +124,8 @@ def test_malformed_upload_shows_an_error(page, fresh, tmp_path):
     assert fresh.state.design is design and fresh.state.revision == rev
 
 
-def test_second_tab_sees_the_same_state(page, fresh, context):
-    open_studio(page, fresh)
+def test_second_tab_sees_the_same_state(page, fresh, shared):
+    context, _ = shared
     other = context.new_page()
     open_studio(other, fresh)
     s1 = page.locator('[role="slider"]').nth(0)  # C1 theta0
@@ -119,9 +135,12 @@ def test_second_tab_sees_the_same_state(page, fresh, context):
     s1.press("ArrowLeft")
     other.wait_for_function("(s) => s.getAttribute('aria-valuenow') === '2.894'", arg=s2.element_handle(),
                             timeout=30_000)
+    wait_for(lambda: fresh.state.design.value("C1.theta0") == pytest.approx(2.894))
     assert fresh.wait_idle(120)
-    status = fresh.gui_status.html.content
-    other.wait_for_function("(t) => document.querySelector('#sq-status').outerHTML.length > 0 && "
-                            "document.querySelector('#sq-status').innerText.trim() === t",
-                            arg=page.locator("#sq-status").inner_text().strip() if status else "", timeout=60_000)
+    # both tabs show the same recomputed result
+    u = uuid(fresh, "portrait")
+    page.wait_for_function(f"([u, e]) => Math.abs(({FINGERPRINT})([u, 1]) - e) < 1e-9",
+                           arg=[u, float(np.nansum(fresh.gui_plots.charts["portrait"].data[1]))], timeout=60_000)
+    a = page.evaluate(FINGERPRINT, [u, 1])
+    other.wait_for_function(f"([u, a]) => ({FINGERPRINT})([u, 1]) === a", arg=[u, a], timeout=60_000)
     other.close()

@@ -3,7 +3,9 @@
 * One-shot periodic Riccati solve for C1 vs the backward-integration baseline, at equal accuracy:
   both are compared with a reference one-shot solve on a 4x finer grid; the baseline's tolerances are
   tightened until its error is no larger than the one-shot's. Target < 0.3 s.
-* Closed-loop simulation of 4 periods from a small offset (projection schedule). Target < 2 s.
+* Closed-loop simulation of 4 periods from a small offset (projection schedule), against the same
+  simulation with the PD controller that only holds the constraints (the cheapest controller: the
+  ratio is the transverse controller's overhead). Target < 2 s.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 from semiquad.closed_loop import TransverseController, simulate, start_state
 from semiquad.gait import thesis_sets
 from semiquad.orbit import periodic_orbit
+from semiquad.pd import ConstraintPD
 from semiquad.riccati import solve_backward, solve_one_shot
 from semiquad.robot import Robot
 from semiquad.transverse import transverse_linearization
@@ -46,11 +49,14 @@ def run() -> list[dict]:
     t0 = time.perf_counter()
     simulate(orbit, ctl, q0, dq0, periods=4.0)
     t_sim = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate(orbit, ConstraintPD(robot, orbit.cs), q0, dq0, periods=4.0)
+    t_pd = time.perf_counter() - t0
     return [
         dict(name="riccati one-shot C1 (400 steps)", value=t_one, unit="s", baseline="backward integration (eq. 64)",
              baseline_value=t_back, ratio=t_one / t_back, error=e_one, baseline_error=_err(back, ref), target=0.3),
-        dict(name="closed loop 4 periods C1", value=t_sim, unit="s", baseline="target", baseline_value=2.0,
-             ratio=t_sim / 2.0, target=2.0),
+        dict(name="closed loop 4 periods C1", value=t_sim, unit="s", baseline="PD on the constraints, same run",
+             baseline_value=t_pd, ratio=t_sim / t_pd, target=2.0),
     ]
 
 

@@ -24,7 +24,8 @@ and its size says by how much the check passes or fails.
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -93,7 +94,9 @@ def _check(X, dX, feet, model_kind, mu):
     return X, dX, feet
 
 
-def foot_jacobian(model: FloatingModel, X: NDArray[np.float64], feet: Sequence[Foot]) -> NDArray[np.float64]:
+def foot_jacobian(
+    model: FloatingModel, X: NDArray[np.float64], feet: Sequence[Foot]
+) -> NDArray[np.float64]:
     """Stacked foot Jacobians d P_foot / d X, shape (2 len(feet), 7)."""
     J = model._gen.joint_jacobians(X, model._p)
     return np.concatenate([J[_POINT[f]] for f in feet], axis=0)
@@ -142,4 +145,14 @@ def impact(
     Jall = foot_jacobian(model, X, ("hind", "front"))
     v_minus = (Jall @ dX).reshape(2, 2)
     in_cone = all(margins[f] >= 0 for f in feet)
-    return ImpactResult(dXp, imp["hind"], imp["front"], iota, loss, margins["hind"], margins["front"], in_cone, v_minus)
+    return ImpactResult(
+        dXp,
+        imp["hind"],
+        imp["front"],
+        iota,
+        loss,
+        margins["hind"],
+        margins["front"],
+        in_cone,
+        v_minus,
+    )

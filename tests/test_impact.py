@@ -39,20 +39,28 @@ def test_rigid_impact_invariants(setup):
     robot, model, q_td = setup
     rng = np.random.default_rng(8)
     for _ in range(5):
-        X, dXm = _touchdown(robot, q_td, rng, down=rng.uniform(0.1, 0.5), forward=rng.uniform(-0.2, 0.2))
+        X, dXm = _touchdown(
+            robot, q_td, rng, down=rng.uniform(0.1, 0.5), forward=rng.uniform(-0.2, 0.2)
+        )
         r = impact(model, X, dXm)
         M = model.mass_matrix(X)
         # momentum balance: the generalized momentum M dX jumps by the feet's impulses through the
         # kinematics, checked with finite-difference foot Jacobians (not the generated ones)
         eps = 1e-6
         Jfd = np.stack(
-            [(model.joint_positions(X + eps * e) - model.joint_positions(X - eps * e))[[0, 5]] / (2 * eps) for e in np.eye(7)],
+            [
+                (model.joint_positions(X + eps * e) - model.joint_positions(X - eps * e))[[0, 5]]
+                / (2 * eps)
+                for e in np.eye(7)
+            ],
             axis=-1,
         )  # (2 feet, 2, 7)
         rhs = Jfd[0].T @ r.impulse_hind + Jfd[1].T @ r.impulse_front
         np.testing.assert_allclose(M @ (r.dX_plus - dXm), rhs, atol=1e-6)
         # the torso translation rows are the total linear momentum: it jumps by the sum of impulses
-        np.testing.assert_allclose((M @ (r.dX_plus - dXm))[:2], r.impulse_hind + r.impulse_front, atol=1e-9)
+        np.testing.assert_allclose(
+            (M @ (r.dX_plus - dXm))[:2], r.impulse_hind + r.impulse_front, atol=1e-9
+        )
         np.testing.assert_allclose(_fd_foot_velocities(model, X, r.dX_plus), 0.0, atol=1e-7)
         # energy: K- - K+ from the model's energy; Carnot: the loss is the kinetic energy of the jump
         loss = float(model.energy(X, dXm) - model.energy(X, r.dX_plus))
@@ -79,9 +87,15 @@ def test_stop_model_zero_velocity(setup):
     X, dXm = _touchdown(robot, q_td, np.random.default_rng(2))
     r = impact(model, X, dXm, model_kind="stop")
     np.testing.assert_array_equal(r.dX_plus, 0.0)
-    np.testing.assert_allclose(r.energy_loss, float(model.energy(X, dXm) - model.energy(X, np.zeros(7))), rtol=1e-9)
+    np.testing.assert_allclose(
+        r.energy_loss, float(model.energy(X, dXm) - model.energy(X, np.zeros(7))), rtol=1e-9
+    )
     J = model._gen.joint_jacobians(X, model._p)
-    gen = J[0].T @ r.impulse_hind + J[5].T @ r.impulse_front + np.concatenate([np.zeros(3), r.joint_impulse])
+    gen = (
+        J[0].T @ r.impulse_hind
+        + J[5].T @ r.impulse_front
+        + np.concatenate([np.zeros(3), r.joint_impulse])
+    )
     np.testing.assert_allclose(gen, -model.mass_matrix(X) @ dXm, atol=1e-9)
 
 

@@ -91,6 +91,6 @@ def test_front_contact_and_bad_mode(model, semiquad_robot, rng):
         model.solve(X, np.zeros(7), contact="both")
     with pytest.raises(sq.ModelError, match="expected 5 links"):
         from semiquad.params import params_from_dict
-        from conftest import chain_dict
+        from _support import chain_dict
 
         sq.FloatingModel(params_from_dict(chain_dict(3)))

@@ -11,7 +11,7 @@ import tomli_w
 import semiquad as sq
 from semiquad.params import DEFAULT_ROBOT, dumps_params, load_params, params_from_dict
 
-from conftest import chain_dict
+from _support import chain_dict
 
 
 def test_default_robot_loads():

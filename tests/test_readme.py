@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 import runpy
 
-from conftest import ROOT
+from _support import ROOT
 
 
 def test_tour_runs(tmp_path, capsys):

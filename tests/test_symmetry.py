@@ -14,7 +14,7 @@ from semiquad.gait import thesis_sets
 from semiquad.params import params_from_dict
 from semiquad.symmetry import hind_step_robot, is_front_back_symmetric, reversed_coordinates, reversed_params
 
-from conftest import chain_dict
+from _support import chain_dict
 
 
 @pytest.fixture(scope="module")

@@ -73,6 +73,7 @@ class Studio:
         self._robot_override = robot_path is not None
         self._doc = doc
         design = Design.from_document(doc, robot)
+        self._initial = design
         previous = read_session(autosave) if autosave is not None else None
         self.state = StudioState(design, autosave=autosave, source=str(self.gait_path or "shipped gait"),
                                  coalesce=coalesce)
@@ -97,8 +98,8 @@ class Studio:
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
         self.scene = RobotScene.build(self.server, robot.params.l)
-        self.server.initial_camera.position = (0.45, -1.7, 0.6)
-        self.server.initial_camera.look_at = (0.3, 0.0, 0.1)
+        self.server.initial_camera.position = (0.4, -1.35, 0.5)
+        self.server.initial_camera.look_at = (0.28, 0.0, 0.1)
         self._build_gui(design)
         self.fast = LatestWorker(self._run_fast, name="studio-fast")
         self.slow = LatestWorker(self._run_slow, name="studio-background")
@@ -395,6 +396,7 @@ class Studio:
             if t0 is not None:
                 self.timings.append(time.perf_counter() - t0)
         self.show_time(min(self._t, fast.gait.period))
+        self.server.flush()  # send now rather than at the end of viser's message window
         self.slow.submit(fast)
 
     def _publish_failure(self, message: str, rev: int) -> None:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from semiquad.errors import SemiQuadError
 from semiquad.gait import GaitResult, compute_gait
 from semiquad.portrait import Orbit, orbit_family
-from semiquad.reduced import Equilibrium, abg, equilibria
+from semiquad.reduced import Equilibrium, abg
 from semiquad.robot import Robot
 from studio.design import Design
 
@@ -56,11 +56,32 @@ def theta_range(result: GaitResult, pad: float = 0.03) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
-def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 241) -> FastResult:
+class PipelineError(SemiQuadError, RuntimeError):
+    """A library result failed the studio's sanity checks (it is not shown)."""
+
+
+def check_result(result: GaitResult) -> None:
+    """Refuse results that cannot be drawn: non-finite samples, or sample times that disagree with
+    the segment's duration (seen from ``half_swing`` when a segment starts moving just before its
+    turning point)."""
+    for i, s in enumerate(result.segments):
+        p = s.profile
+        span = float(p.t[-1] - p.t[0])
+        if not (np.all(np.isfinite(p.t)) and np.all(np.isfinite(p.q)) and np.all(np.isfinite(p.F))):
+            raise PipelineError(f"segment {i} ({s.label}): the motion has non-finite samples")
+        if abs(span - s.swing.duration) > 1e-6 + 1e-3 * s.swing.duration:
+            raise PipelineError(
+                f"segment {i} ({s.label}): sample times span {span:.4g} s but the segment lasts "
+                f"{s.swing.duration:.4g} s (the reduced-dynamics solution is inconsistent; it starts "
+                f"{abs(s.swing.theta_end - s.swing.theta0):.2e} rad from its end)")
+
+
+def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161) -> FastResult:
     """The fast part of a recompute (raises SemiQuadError with a diagnosis)."""
     tic = time.perf_counter()
     gait = design.to_gait()
     result = compute_gait(robot, gait)
+    check_result(result)
     lo, hi = theta_range(result)
     th = np.linspace(lo, hi, grid)
     coeffs = {}
@@ -69,8 +90,23 @@ def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 241
         cs = gait.sets[name]
         a, b, g = abg(robot, cs, th)
         coeffs[name] = (np.asarray(a), np.asarray(b), np.asarray(g))
-        eqs[name] = equilibria(robot, cs, lo, hi, points=121)
+        eqs[name] = grid_equilibria(th, coeffs[name][0], coeffs[name][2])
     return FastResult(revision, design, result, th, coeffs, eqs, time.perf_counter() - tic)
+
+
+def grid_equilibria(theta: NDArray[np.float64], alpha: NDArray[np.float64],
+                    gamma: NDArray[np.float64]) -> list[Equilibrium]:
+    """Zeros of gamma on the grid (linear interpolation) and their stability by eq. (35), from
+    samples already computed: d/dtheta (gamma / alpha) > 0 is stable. A plot marker, accurate to
+    the grid's spacing squared; :func:`semiquad.reduced.equilibria` refines with brentq (~8 ms)."""
+    out = []
+    r = gamma / alpha
+    for k in np.flatnonzero(np.sign(gamma[:-1]) * np.sign(gamma[1:]) < 0):
+        w = gamma[k] / (gamma[k] - gamma[k + 1])
+        th = float(theta[k] + w * (theta[k + 1] - theta[k]))
+        slope = float((r[k + 1] - r[k]) / (theta[k + 1] - theta[k]))
+        out.append(Equilibrium(th, slope > 0, slope))
+    return out
 
 
 def set_start(result: GaitResult, name: str) -> float:

@@ -34,8 +34,12 @@ X_LINEAR = {"x": {"time": False}}  # uPlot's x scale is a time axis by default
 
 
 def symmetric_scales(ymax: float) -> dict:
-    """Linear x; y fixed to [-ymax, ymax] (uPlot's auto range does not skip NaN gaps)."""
-    y = float(np.ceil(ymax * 1e3) / 1e3) if np.isfinite(ymax) and ymax > 0 else 1.0
+    """Linear x; y fixed to [-y, y] (uPlot's auto range does not skip NaN gaps), with y rounded up to
+    a 1-2-5 step so that small edits keep the same scales (new scales rebuild the chart in the page)."""
+    if not (np.isfinite(ymax) and ymax > 0):
+        ymax = 1.0
+    e = 10.0 ** np.floor(np.log10(ymax))
+    y = next(float(m * e) for m in (1.0, 1.25, 1.6, 2.0, 2.5, 3.2, 4.0, 5.0, 6.4, 8.0, 10.0) if m * e >= ymax)
     return {"x": {"time": False}, "y": {"auto": False, "range": [-y, y]}}
 
 
@@ -160,12 +164,20 @@ def coefficient(fast: FastResult, which: int) -> PlotData:
 # --- time histories of the whole gait ---------------------------------------------------------------
 
 
+DECIMATE = 2  # every 2nd sample of each segment (and its last): less to send on every edit
+
+
+def _keep(k: int) -> NDArray[np.int64]:
+    return np.unique(np.r_[np.arange(0, k, DECIMATE), k - 1])
+
+
 def _time(fast: FastResult) -> NDArray[np.float64]:
-    return np.concatenate([s.profile.t for s in fast.gait.segments])
+    return np.concatenate([s.profile.t[_keep(len(s.profile.t))] for s in fast.gait.segments])
 
 
 def _stack(fast: FastResult, f) -> NDArray[np.float64]:
-    return np.concatenate([np.asarray(f(s.profile), dtype=float) for s in fast.gait.segments])
+    return np.concatenate([np.asarray(f(s.profile), dtype=float)[_keep(len(s.profile.t))]
+                           for s in fast.gait.segments])
 
 
 def forces(fast: FastResult) -> PlotData:

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from semiquad.gait import GaitResult
 
 SEMIQUAD_LINKS = ("hind_shin", "hind_thigh", "platform", "front_thigh", "front_shin")
+NO_SHADOW = {"cast_shadow": False, "receive_shadow": False}  # shadows cost most of a software-WebGL frame
 FORCE_SCALE = 0.002  # [m/N] drawn length of the stance force arrow
 CONE_LENGTH = 0.15  # [m]
 
@@ -97,26 +98,30 @@ class RobotScene:
         s = cls(server, np.asarray(lengths, dtype=float))
         sc = server.scene
         sc.set_up_direction("+z")
+        sc.configure_default_lights(True, cast_shadow=False)  # shadow maps dominate software-WebGL frames
+        sc.configure_environment_map(None)
         sc.add_grid("/ground", width=4.0, height=2.0, plane="xy", cell_size=0.1, section_size=0.5,
-                    plane_color=(235, 235, 228), plane_opacity=1.0, position=(0.5, 0.0, 0.0))
+                    plane_color=(235, 235, 228), plane_opacity=1.0, position=(0.5, 0.0, 0.0),
+                    shadow_opacity=0.0)
         n = len(s.lengths)
         names = link_names(n)
         paths = link_paths(n)
         s.root = sc.add_frame("/robot", show_axes=False)
         for k, (name, path) in enumerate(zip(names, paths)):
             h = sc.add_mesh_trimesh(path, link_mesh(float(s.lengths[k]), kind=_kind(name)),
-                                    position=(float(s.lengths[k - 1]), 0.0, 0.0) if k else (0.0, 0.0, 0.0))
+                                    position=(float(s.lengths[k - 1]), 0.0, 0.0) if k else (0.0, 0.0, 0.0),
+                                    **NO_SHADOW)
             s.links.append(h)
             if k == 0:
-                sc.add_mesh_trimesh(path + "/hind_foot" if n == 5 else path + "/foot0", foot_mesh())
+                sc.add_mesh_trimesh(path + "/hind_foot" if n == 5 else path + "/foot0", foot_mesh(), **NO_SHADOW)
             else:
-                sc.add_mesh_trimesh(path + f"/motor{k + 1}", motor_mesh())
+                sc.add_mesh_trimesh(path + f"/motor{k + 1}", motor_mesh(), **NO_SHADOW)
         sc.add_mesh_trimesh(paths[-1] + ("/front_foot" if n == 5 else f"/foot{n}"), foot_mesh(),
-                            position=(float(s.lengths[-1]), 0.0, 0.0))
+                            position=(float(s.lengths[-1]), 0.0, 0.0), **NO_SHADOW)
         ov = s.overlays
-        ov["com"] = sc.add_icosphere("/overlays/com", radius=0.018, color=(230, 60, 40))
+        ov["com"] = sc.add_icosphere("/overlays/com", radius=0.018, color=(230, 60, 40), **NO_SHADOW)
         ov["com_ground"] = sc.add_cylinder("/overlays/com_ground", radius=0.02, height=0.002,
-                                           color=(230, 60, 40), wxyz=(1.0, 0.0, 0.0, 0.0))
+                                           color=(230, 60, 40), wxyz=(1.0, 0.0, 0.0, 0.0), **NO_SHADOW)
         ov["com_drop"] = sc.add_line_segments("/overlays/com_drop", np.zeros((1, 2, 3)), (230, 60, 40),
                                               thickness=2.0, thickness_units="screen")
         ov["force"] = sc.add_arrows("/overlays/stance_force", np.array([[[0, 0, 0], [0, 0, 0.1]]], dtype=float),
@@ -156,12 +161,12 @@ class RobotScene:
 
     def set_gait_overlays(self, result: GaitResult) -> None:
         """The swing foot's path over the whole gait and the ghost poses at switches and touchdowns."""
-        ts = np.linspace(0.0, result.period, 240)
-        feet = []
-        for t in ts:
-            P, k = result.world_points(float(t))
-            feet.append(P[0] if result.segments[k].segment.mirrored else P[-1])
-        W = to_world(np.array(feet))
+        paths = []
+        for seg in result.segments:
+            P, _ = result.world_points(seg.t_start + 0.5 * seg.swing.duration)
+            stance = P[-1] if seg.segment.mirrored else P[0]
+            paths.append(seg.profile.swing_foot + stance)
+        W = to_world(np.concatenate(paths)[::2])
         self.overlays["swing_path"].points = np.stack([W[:-1], W[1:]], axis=1)
         segs = []
         for s in result.segments:

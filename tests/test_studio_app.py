@@ -31,9 +31,18 @@ def studio(robot, tmp_path_factory):
     s.close()
 
 
+@pytest.fixture(scope="module")
+def shipped() -> bytes:
+    from semiquad.gaitfile import DEFAULT_GAIT
+
+    return DEFAULT_GAIT.read_bytes()
+
+
 @pytest.fixture
-def fresh(studio):
-    """The module's studio back at the loaded file, idle."""
+def fresh(studio, shipped):
+    """The module's studio back at the shipped gait, idle."""
+    if studio.state.loaded != studio._initial:
+        assert studio.load_upload("thesis_balanced.json", shipped).ok
     studio.reset()
     assert studio.wait_idle(TIMEOUT)
     assert studio.state.design == studio.state.loaded
@@ -197,6 +206,17 @@ def test_export_reimports_to_the_same_state(fresh):
     assert fresh.wait_idle(TIMEOUT)
     assert fresh.state.design == design
     assert fresh.export_gait() == exported
+
+
+def test_inconsistent_library_result_is_diagnosed_not_drawn(fresh):
+    good = fresh.good
+    fresh.edit("C2.phi0.2", 0.1)
+    fresh.edit("seg2.until", "theta")  # C1m then starts 1.5e-6 rad before its turning point
+    assert fresh.wait_idle(TIMEOUT)
+    if not fresh.stale:  # fixed in the library: the published motion must then be consistent
+        assert np.isclose(fresh.good.gait.segments[-1].profile.t[-1], fresh.good.gait.period)
+    else:
+        assert fresh.good is good and "segment 3" in fresh.status[0]
 
 
 def test_motion_downloads(fresh):

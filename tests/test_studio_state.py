@@ -167,3 +167,20 @@ def test_worker_survives_a_failing_job():
         assert ran == [1]
     finally:
         w.close()
+
+
+def test_grid_equilibria_match_the_library():
+    import numpy as np
+
+    import semiquad as sq
+    from semiquad.reduced import abg, equilibria
+    from studio.pipeline import grid_equilibria
+
+    robot = sq.Robot.load()
+    cs = load_gait().gait.sets["C1"]
+    th = np.linspace(2.76, 2.94, 241)
+    a, _, g = abg(robot, cs, th)
+    ours = grid_equilibria(th, a, g)
+    ref = equilibria(robot, cs, 2.76, 2.94)
+    assert [e.stable for e in ours] == [e.stable for e in ref]
+    np.testing.assert_allclose([e.theta for e in ours], [e.theta for e in ref], atol=1e-5)

@@ -1,0 +1,75 @@
+"""Screenshot of the studio's real page (headless Debian chromium via Playwright).
+
+Usage: python scripts/screenshot.py [OUT.png]   (default docs/studio.png)
+
+Starts the studio on 127.0.0.1 at a free port without autosave, waits until the page is connected,
+the robot's meshes and the phase portrait (with its neighbouring orbits) are in, then saves the page
+as a PNG reduced to a 256-colour palette (small enough for the README).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def take(out: Path, *, width: int = 1600, height: int = 960) -> int:
+    """Write the screenshot to ``out``; returns its size [bytes]."""
+    os.environ.setdefault("SEMIQUAD_CACHE", str(Path.home() / ".cache" / "semiquad"))
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    import semiquad as sq
+    from semiquad.gaitfile import load_gait
+    from studio.app import Studio
+
+    studio = Studio(sq.Robot.load(), load_gait(), host="127.0.0.1", port=0, autosave=None, with_controller=False)
+    try:
+        assert studio.wait_idle(120), "the studio did not finish its first recompute"
+        studio.gui_play.time.value = 1.0  # C1 lifting the front leg
+        uuid = studio.gui_plots.charts["portrait"]._impl.uuid
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(studio.url)
+            page.wait_for_function("() => !document.body.innerText.includes('Connecting') && "
+                                   "!!document.querySelector('canvas')", timeout=60_000)
+            page.wait_for_function("() => !!window.__viserMutable && !!window.__viserMutable.nodeRefFromName"
+                                   "['/robot/hind_shin/hind_thigh/platform/front_thigh/front_shin']", timeout=60_000)
+            page.wait_for_function("(u) => { const t = window.__viserTestpoints && window.__viserTestpoints.uplots;"
+                                   " return !!(t && t[u] && t[u].chart.data.length > 3); }", arg=uuid, timeout=60_000)
+            # close viser's "software WebGL" notice if it is shown
+            for b in page.locator("button.mantine-Notification-closeButton, .mantine-Notification-root button").all():
+                b.click()
+            page.get_by_text("Software WebGL rendering detected").wait_for(state="hidden", timeout=30_000)
+            page.wait_for_function("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(true))))")
+            png = page.screenshot()
+            browser.close()
+    finally:
+        studio.close()
+    img = Image.open(io.BytesIO(png)).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out, optimize=True)
+    return out.stat().st_size
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", nargs="?", type=Path, default=ROOT / "docs" / "studio.png")
+    args = ap.parse_args(argv)
+    size = take(args.out)
+    print(f"wrote {args.out} ({size / 1024:.0f} KB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

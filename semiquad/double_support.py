@@ -11,7 +11,8 @@ one actuator too many, which buys one internal force (a horizontal squeeze betwe
 Plan (:func:`plan_reconfiguration`): the joint angles X[2:] go linearly (wrapped to the nearest turn)
 from the start pose to the goal, each sample projected back onto the closed chain (Gauss-Newton,
 minimum-norm correction, feet at the start pose's feet); the samples are splined in the path
-parameter s, and s(t) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T, starts and stops at rest.
+parameter s, and s(t) = 35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7, tau = t / T, starts and stops
+at rest.
 
 Control (:class:`DoubleSupportController`), a task-space computed torque on (DS1). The commanded
 acceleration ddX_c = ddX_r + K_d (dX_r - dX) + K_p (X_r - X) is projected onto the constraint
@@ -43,7 +44,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from semiquad.errors import SemiQuadError
-from semiquad.floating import FloatingModel, floating_from_pinned
+from semiquad.floating import FloatingModel, floating_from_pinned, pinned_from_floating
 from semiquad.impact import cone_margin
 from semiquad.robot import Robot
 
@@ -104,6 +105,25 @@ def floating_from_points(robot: Robot, P: npt.ArrayLike) -> NDArray[np.float64]:
     return floating_from_pinned(robot, q, foot=P[0])
 
 
+def com_x(model: FloatingModel, robot: Robot, X: npt.ArrayLike) -> float:
+    """World x of the total centre of mass [m] (the pinned chain's COM from the hind foot)."""
+    X = np.asarray(X, dtype=float)
+    q = pinned_from_floating(X)
+    return float(model.joint_positions(X)[0, 0] + robot.com(q)[0])
+
+
+def static_normal_forces(
+    model: FloatingModel, robot: Robot, X: npt.ArrayLike
+) -> tuple[float, float]:
+    """At rest, the feet's normal forces (hind, front) [N]: the moment balance about each foot,
+    F_hind = m g (x_f - x_c) / (x_f - x_h), F_front = m g (x_c - x_h) / (x_f - x_h)."""
+    P = model.joint_positions(X)
+    xh, xf = P[0, 0], P[5, 0]
+    W = float(robot.params.m.sum() * robot.params.g)
+    xc = com_x(model, robot, X)
+    return W * (xf - xc) / (xf - xh), W * (xc - xh) / (xf - xh)
+
+
 @dataclass(frozen=True, eq=False)
 class ReconfigurationPlan:
     """A rest-to-rest closed-chain path X_r(t), t in [0, duration] [s].
@@ -134,8 +154,10 @@ class ReconfigurationPlan:
 
 
 def _time_law(tau):
-    """s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5: rest to rest, zero acceleration at both ends."""
-    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    """s(tau) = 35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7: rest to rest with zero acceleration and jerk
+    at both ends, so the deceleration onto the goal fades like (1 - tau)^2 (the goal can sit close to
+    the edge of the feet, where little deceleration is available)."""
+    return 35 * tau**4 - 84 * tau**5 + 70 * tau**6 - 20 * tau**7
 
 
 def _phi(t, tb):

@@ -1,0 +1,116 @@
+"""Walking on the 7-DOF model (semiquad.walk)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from semiquad.double_support import feet_positions, static_normal_forces
+from semiquad.floating import floating_from_pinned
+from semiquad.walk import (
+    WalkError,
+    design_walk,
+    holdable_start,
+    joint_torques,
+    simulate_walk,
+    stance_coordinates,
+)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return design_walk()
+
+
+@pytest.fixture(scope="module")
+def one_step(plan):
+    return simulate_walk(plan, 1)
+
+
+def test_front_stance_coordinates_match_the_pinned_model(plan):
+    """The 7-DOF model standing on the front foot, fed joint_torques(u'), moves the renumbered chain's
+    coordinates like the 5-DOF model from the front foot does under u'."""
+    robot, model = plan.robot, plan.model
+    rng = np.random.default_rng(11)
+    q_front = plan.gait.segments[2].profile.q[20] + rng.normal(0, 0.05, 5)
+    dq_front = rng.normal(0, 0.5, 5)
+    u_front = rng.normal(0, 3.0, 4)
+    # a 7-DOF state with the front foot still: build it from the chain numbered from the front foot
+    from semiquad.symmetry import reversed_coordinates
+
+    qh = reversed_coordinates(q_front)
+    dqh = reversed_coordinates(dq_front) - np.array([np.pi, 0, 0, 0, 0])
+    X, dX = floating_from_pinned(robot, qh, dqh)  # the hind foot still ...
+    dX[:2] -= (
+        model._gen.joint_jacobians(X, model._p)[5] @ dX
+    )  # ... translated: the front foot still
+    q, dq = stance_coordinates(X, dX, "front")
+    np.testing.assert_allclose(np.angle(np.exp(1j * (q - q_front))), 0.0, atol=1e-12)
+    np.testing.assert_allclose(dq, dq_front, atol=1e-12)
+    sol = model.solve(X, dX, joint_torques(u_front, "front"), contact="front")
+    np.testing.assert_allclose(model._gen.joint_jacobians(X, model._p)[5] @ dX, 0.0, atol=1e-12)
+    # q' is affine in X: its acceleration is the finite-difference Jacobian times ddX
+    eps = 1e-6
+    L = np.stack(
+        [
+            (
+                stance_coordinates(X + eps * e, dX, "front")[0]
+                - stance_coordinates(X - eps * e, dX, "front")[0]
+            )
+            / (2 * eps)
+            for e in np.eye(7)
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(
+        L @ sol.ddX, robot.forward_dynamics(q_front, dq_front, u_front), atol=1e-6
+    )
+
+
+def test_holdable_start_is_holdable(plan):
+    feet = np.array([0.0, 0.0, 0.5110, 0.0])
+    for step in (0, 1):
+        X = holdable_start(plan, step, feet)
+        np.testing.assert_allclose(feet_positions(plan.model, X), feet, atol=1e-9)
+        Fh, Ff = static_normal_forces(plan.model, plan.robot, X)
+        assert min(Fh, Ff) >= plan.f_min - 1e-6
+        np.testing.assert_allclose(
+            Fh + Ff, plan.robot.params.m.sum() * plan.robot.params.g, rtol=1e-12
+        )
+
+
+def test_first_step_follows_the_gait(plan, one_step):
+    res = one_step
+    assert res.status == "ok"
+    (r,) = res.steps
+    # the nominal gait's numbers, computed by the reduced dynamics (semiquad.gait), not by the walk
+    assert abs(r.step_length - plan.gait.step_lengths[0]) < 2e-3
+    assert (
+        abs(r.single_support_time - r.nominal_single_support_time)
+        < 0.05 * r.nominal_single_support_time
+    )
+    assert r.touchdown_speed < 0.02
+    assert abs(r.touchdown_height) < 2e-3
+    assert r.stance_margin > 0
+    assert min(r.ds_margin_hind, r.ds_margin_front) >= plan.ds_margin - 1e-6
+    assert r.x_perp_touchdown < 0.05
+
+
+def test_time_series_is_consistent(one_step):
+    res = one_step
+    k = len(res.t)
+    assert res.points.shape == (k, 6, 2) and res.X.shape == (k, 7) and res.phase.shape == (k,)
+    assert np.all(np.diff(res.t) >= -1e-12)
+    ss = res.phase != "DS"
+    # single support on the hind foot: it does not move
+    np.testing.assert_allclose(res.points[ss, 0], 0.0, atol=1e-6)
+    # double support: both feet stay where the front foot landed
+    ds = ~ss
+    np.testing.assert_allclose(res.points[ds, 5] - res.points[ds][0, 5], 0.0, atol=1e-6)
+    assert set(res.phase) == {"C1", "C2", "DS"}
+    assert len(res.table()) == 1 and res.table()[0]["stance"] == "hind"
+
+
+def test_bad_start(plan):
+    with pytest.raises(WalkError, match=r"expected shape \(5,\)"):
+        simulate_walk(plan, 1, q_offset=np.zeros(4))

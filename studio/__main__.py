@@ -10,10 +10,11 @@ import argparse
 import ipaddress
 import logging
 import os
+import signal
 import sys
 import threading
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from semiquad.errors import SemiQuadError
 from semiquad.gaitfile import load_gait, resolve_robot_path
@@ -76,8 +77,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     studio = Studio(robot, doc, gait_path=args.gait, robot_path=robot_path, host=args.host, port=args.port,
                     autosave=autosave, restore="no" if args.no_autosave else args.restore)
     print(f"SemiQuad Studio: {studio.url}  (Ctrl+C to stop)", flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
-        threading.Event().wait()
+        while not stop.wait(1.0):
+            pass
     except KeyboardInterrupt:
         pass
     finally:

@@ -139,8 +139,9 @@ class Studio:
     def close(self) -> None:
         """Stop playback, the workers and the server."""
         self._closed.set()
+        self.slow.cancel()
         self.fast.close()
-        self.slow.close()
+        self.slow.close(timeout=2.0)  # a controller design in progress has no cancellation point
         self.server.stop()
 
     def edit(self, key: str, value: Any) -> None:
@@ -294,10 +295,8 @@ class Studio:
                 for key, h in self.all_inputs().items():
                     v = panels.to_slider(key, design.value(key))
                     if isinstance(v, float):
-                        if v < h.min:
-                            h.min = v
-                        if v > h.max:
-                            h.max = v
+                        h.min = min(h.min, v)
+                        h.max = max(h.max, v)
                     h.value = v
                     if key.endswith(".theta_switch"):
                         h.disabled = design.value(key.replace("theta_switch", "until")) != "theta"
@@ -383,6 +382,7 @@ class Studio:
                 self.gui_plots.feasibility.content = panels.feasibility_html(list(res.report.checks), stale=False)
                 t = self.gui_play.time
                 t.max = max(0.01, round(res.period, 2))
+                t.value = min(t.value, t.max)
                 self.scene.set_gait_overlays(res)
                 n_bad = len(res.report.failures)
                 self._set_status(
@@ -498,8 +498,7 @@ class Studio:
             t = (self._t + dt * float(self.gui_play.speed.value)) % max(period, 1e-6)
             try:
                 self._t = t
-                self.gui_play.time.value = round(t, 2)
-                self.show_time(t)
+                self.gui_play.time.value = round(t, 2)  # its callback moves the robot
             except Exception:  # last resort: playback must not die on a closing server
                 log.exception("playback step failed")
 

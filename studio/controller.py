@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +40,7 @@ class ControllerResult:
     multipliers: NDArray[np.complex128] = field(repr=False)
     t: NDArray[np.float64] = field(repr=False)  # closed-loop run [s]
     xperp_norm: NDArray[np.float64] = field(repr=False)
-    I: NDArray[np.float64] = field(repr=False)  # noqa: E741
+    I: NDArray[np.float64] = field(repr=False)
     y_norm: NDArray[np.float64] = field(repr=False)
     q: NDArray[np.float64] = field(repr=False)  # (k, n)
     robot: Robot = field(repr=False)

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import viser
 
@@ -45,7 +46,7 @@ def from_slider(key: str, value: Any) -> Any:
 
 def slider_spec(key: str, value: float) -> tuple[str, float, float, float]:
     """(label, min, max, step) of the slider for ``key`` around its current value."""
-    head, _, rest = key.partition(".")
+    _, _, rest = key.partition(".")
     if key == "mu":
         return "friction coefficient mu", 0.05, 1.5, 0.001
     if key == "Q":

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import logging
 import threading
-from typing import Callable, Generic, TypeVar
+from collections.abc import Callable
+from typing import Generic, TypeVar
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -69,14 +70,15 @@ class LatestWorker(Generic[T]):
             return self._cond.wait_for(lambda: self.closed or (self._pending is None and not self._busy),
                                        timeout)
 
-    def close(self) -> None:
-        """Stop the thread after the running job (pending jobs are dropped)."""
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop the thread after the running job (pending jobs are dropped); waits up to ``timeout``
+        seconds for it (the thread is a daemon: a job still running then ends with the process)."""
         with self._cond:
             self.closed = True
             self._pending = None
             self._cond.notify_all()
         if threading.current_thread() is not self._thread:
-            self._thread.join(timeout=10)
+            self._thread.join(timeout=timeout)
 
     def _loop(self) -> None:
         while True:

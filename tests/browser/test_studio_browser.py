@@ -9,10 +9,10 @@ import io
 import json
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import open_studio
 
 FINGERPRINT = """([u, k]) => { const c = window.__viserTestpoints.uplots[u].chart; let s = 0;
@@ -101,7 +101,7 @@ def test_export_downloads_a_file_that_reimports(page, fresh):
     with page.expect_download(timeout=60_000) as d:
         page.get_by_role("button", name="Download gait (.json)").click()
     path = d.value.path()
-    content = open(path, "rb").read()
+    content = Path(path).read_bytes()
     assert json.loads(content)["schema"] == "semiquad.gait"
     assert content == fresh.export_gait()
     fresh.reset()

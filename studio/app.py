@@ -98,8 +98,8 @@ class Studio:
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
         self.scene = RobotScene.build(self.server, robot.params.l)
-        self.server.initial_camera.position = (0.4, -1.35, 0.5)
-        self.server.initial_camera.look_at = (0.28, 0.0, 0.1)
+        self.server.initial_camera.position = (0.3, -1.0, 0.38)
+        self.server.initial_camera.look_at = (0.24, 0.0, 0.12)
         self._build_gui(design)
         self.fast = LatestWorker(self._run_fast, name="studio-fast")
         self.slow = LatestWorker(self._run_slow, name="studio-background")

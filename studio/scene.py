@@ -50,7 +50,9 @@ def to_world(p: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _colored(mesh: trimesh.Trimesh, rgba: tuple[int, int, int, int]) -> trimesh.Trimesh:
-    mesh.visual.face_colors = np.tile(np.array(rgba, dtype=np.uint8), (len(mesh.faces), 1))
+    """A matte, non-metallic colour (lit by the default lights alone: no environment map)."""
+    mat = trimesh.visual.material.PBRMaterial(baseColorFactor=list(rgba), metallicFactor=0.0, roughnessFactor=0.7)
+    mesh.visual = trimesh.visual.TextureVisuals(material=mat)
     return mesh
 
 
@@ -99,7 +101,9 @@ class RobotScene:
         sc = server.scene
         sc.set_up_direction("+z")
         sc.configure_default_lights(True, cast_shadow=False)  # shadow maps dominate software-WebGL frames
-        sc.configure_environment_map(None)
+        sc.configure_environment_map(None)  # 10x faster frames with software WebGL
+        sc.add_light_ambient("/lights/ambient", intensity=0.9)
+        sc.add_light_directional("/lights/sun", intensity=2.0, wxyz=sagittal_wxyz(-1.0), cast_shadow=False)
         sc.add_grid("/ground", width=4.0, height=2.0, plane="xy", cell_size=0.1, section_size=0.5,
                     plane_color=(235, 235, 228), plane_opacity=1.0, position=(0.5, 0.0, 0.0),
                     shadow_opacity=0.0)

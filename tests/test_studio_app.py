@@ -259,12 +259,22 @@ def test_controller_fills_in_when_available(robot):
         assert s.wait_idle(300)
         assert s.control is not None and s.control.duration > 0
         assert "Floquet multipliers" in s.gui_plots.multipliers.content
-        assert np.isfinite(chart(s, "convergence")[1]).any()
+        conv = chart(s, "convergence")
+        assert np.isfinite(conv[1]).any() and conv[1][-1] < conv[1][0]  # |x_perp| decays
+        # closed-loop playback moves the robot along the run
+        s.gui_play.source.value = "closed loop"
+        s.gui_play.time.value = 0.0
+        p0 = [np.array(h.wxyz) for h in s.scene.links]
+        s.gui_play.time.value = 0.5 * s.control.duration
+        assert not all(np.allclose(a, b) for a, b in zip(p0, [np.array(h.wxyz) for h in s.scene.links]))
+        s.gui_play.source.value = "gait"
+        before = s.gui_plots.multipliers.content
         # a newer edit drops the stale background work: what is shown is the newest design's
         s.edit("R", 2.0)
         s.edit("R", 3.0)
         assert s.wait_idle(300)
         assert s.slow_published == s.state.revision
+        assert s.gui_plots.multipliers.content != before  # recomputed for R = 3
     finally:
         s.close()
 
@@ -282,3 +292,17 @@ def test_cli_fails_before_serving(tmp_path, capsys):
 def test_local_hosts():
     assert is_local("127.0.0.1") and is_local("localhost") and is_local("::1")
     assert not is_local("0.0.0.0") and not is_local("192.168.1.2")
+
+
+def test_controller_missing_is_reported_cleanly(robot, monkeypatch):
+    from studio import controller
+
+    monkeypatch.setattr(controller, "MODULES", controller.MODULES + ("semiquad.not_written_yet",))
+    s = Studio(robot, load_gait(), port=0, autosave=None, coalesce=0.0)
+    try:
+        assert s.wait_idle(TIMEOUT)
+        note = s.gui_plots.controller_note.content
+        assert "controller not available" in note and "semiquad.not_written_yet" in note
+        assert s.control is None and s.status[1] == "ok"
+    finally:
+        s.close()

@@ -52,7 +52,7 @@ from semiquad.floating import FloatingModel, floating_from_pinned, pinned_from_f
 from semiquad.gait import GaitResult, compute_gait, thesis_balanced_gait
 from semiquad.impact import ImpactModel, cone_margin, impact
 from semiquad.orbit import periodic_orbit
-from semiquad.riccati import RiccatiError, solve_backward, solve_one_shot
+from semiquad.riccati import RiccatiError, solve_backward, solve_one_shot, transverse_weights
 from semiquad.robot import Robot
 from semiquad.symmetry import reversed_coordinates
 from semiquad.transverse import coordinates, transverse_linearization
@@ -131,8 +131,17 @@ def design_walk(
     *,
     ds_duration: float = 4.5,
     impact_model: ImpactModel = "rigid",
+    w_I: float = 1e5,
+    w_y: float = 1e3,
+    w_dy: float = 10.0,
 ) -> WalkPlan:
-    """Controllers for every segment of the gait (default: the thesis's balanced gait)."""
+    """Controllers for every segment of the gait (default: the thesis's balanced gait).
+
+    w_I, w_y, w_dy: the Riccati weights on I, y, dy (:func:`semiquad.riccati.transverse_weights`);
+    ten times the defaults of the rocking-orbit controller on I and y: each segment is only half an
+    orbit, and the double support hands over a start some 0.1-0.2 rad off the gait's (its poses
+    cannot be held at rest, :func:`holdable_start`), which the half swing must absorb.
+    """
     robot = robot or Robot.load()
     gait = gait or compute_gait(robot, thesis_balanced_gait(), samples=101)
     for s in gait.segments:
@@ -144,11 +153,12 @@ def design_walk(
     for s in gait.segments:
         orbit = periodic_orbit(s.robot, s.constraints, float(s.swing.theta[0]))
         lin = transverse_linearization(orbit)
+        Q, R = transverse_weights(s.robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy)
         try:
-            sol = solve_one_shot(lin, None, None)
+            sol = solve_one_shot(lin, Q, R)
             methods.append("one-shot")
         except RiccatiError:
-            sol = solve_backward(lin, None, None)
+            sol = solve_backward(lin, Q, R)
             methods.append("backward")
         ctrls.append(TransverseController(orbit, lin, sol, "projection"))
     steps, stances, goals = [], [], []

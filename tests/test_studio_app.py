@@ -306,3 +306,23 @@ def test_controller_missing_is_reported_cleanly(robot, monkeypatch):
         assert s.control is None and s.status[1] == "ok"
     finally:
         s.close()
+
+
+def test_upload_of_another_structure_rebuilds_the_sliders(fresh, shipped):
+    doc = json.loads(shipped)
+    doc["sets"] = doc["sets"][:1]
+    doc["segments"] = doc["segments"][:1]
+    doc["name"] = "C1 alone"
+    res = fresh.load_upload("c1.json", json.dumps(doc).encode())
+    assert res.ok, res.message
+    assert fresh.wait_idle(TIMEOUT)
+    keys = set(fresh.all_inputs())
+    assert "C1.theta0" in keys and not any(k.startswith("C2.") for k in keys) and "seg0.until" not in keys
+    assert fresh.good.design.name == "C1 alone" and not fresh.stale
+    fresh.all_inputs()["C1.phip.0"].value = 0.31
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.good.design.value("C1.phip.0") == 0.31
+    fresh.undo()
+    fresh.undo()  # back across the upload: the two-set sliders return
+    assert fresh.wait_idle(TIMEOUT)
+    assert "C2.theta0" in fresh.all_inputs()

@@ -10,11 +10,11 @@ import os
 from pathlib import Path
 
 import pytest
+from studio_page import open_studio
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-READY = "() => !document.body.innerText.includes('Connecting') && document.querySelector('canvas') !== null"
 
 
 def pytest_collection_modifyitems(config, items):
@@ -48,15 +48,6 @@ def studio():
     assert s.wait_idle(120)
     yield s
     s.close()
-
-
-def open_studio(page, studio) -> None:
-    """Load the page and wait until it is connected, the canvas exists and the charts are up."""
-    page.goto(studio.url)
-    page.wait_for_function(READY, timeout=60_000)
-    uuid = studio.gui_plots.charts["portrait"]._impl.uuid
-    page.wait_for_function("(u) => !!(window.__viserTestpoints && window.__viserTestpoints.uplots"
-                           " && window.__viserTestpoints.uplots[u])", arg=uuid, timeout=60_000)
 
 
 @pytest.fixture(scope="module")

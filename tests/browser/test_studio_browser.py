@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import open_studio
+from studio_page import open_studio
 
 FINGERPRINT = """([u, k]) => { const c = window.__viserTestpoints.uplots[u].chart; let s = 0;
   for (const v of c.data[k]) { if (Number.isFinite(v)) s += v; } return s; }"""

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from semiquad.errors import SemiQuadError
-from semiquad.gaitfile import load_gait, resolve_robot_path
+from semiquad.gaitfile import file_sha256, load_gait, resolve_robot_path
 from semiquad.robot import Robot
 from studio.state import default_autosave_path
 
@@ -58,7 +58,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         robot_path = args.robot
         if robot_path is None and args.gait is not None:
             found = resolve_robot_path(doc, args.gait)
+            if found is not None and not found.is_file():
+                print(f"semiquad-studio: warning: the gait names the robot file {found}, which does not "
+                      "exist; using the shipped SemiQuad (pass --robot)", file=sys.stderr)
             robot_path = found if found is not None and found.is_file() else None
+        if robot_path is not None and Path(robot_path).is_file() and doc.robot_sha256 \
+                and file_sha256(robot_path) != doc.robot_sha256:
+            print(f"semiquad-studio: warning: {robot_path} differs from the robot file the gait was tuned "
+                  "for (SHA-256 mismatch)", file=sys.stderr)
         if robot_path is not None and not Path(robot_path).is_file():
             raise SemiQuadError(f"{robot_path}: no such robot file")
         robot = Robot.load(robot_path)

@@ -37,6 +37,7 @@ from studio.worker import LatestWorker, Token
 log = logging.getLogger(__name__)
 MAX_UPLOAD = 1_000_000  # [bytes]
 FPS = 30.0
+CONTROLLER_DEBOUNCE = 0.4  # [s] of no newer edit before the controller's slow part starts
 
 
 @dataclass(frozen=True)
@@ -443,6 +444,10 @@ class Studio:
         progress(35.0)
         reason = self._controller_reason
         ctrl = None
+        # Debounce: the controller's design has no cancellation point and would compete for the GIL
+        # with the next edits of a slider drag; start it only once the edits pause.
+        if reason is None and (self._closed.wait(CONTROLLER_DEBOUNCE) or not current()):
+            return
         if reason is None:
             d = fast.design
             try:

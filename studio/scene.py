@@ -104,9 +104,10 @@ class RobotScene:
         sc.configure_environment_map(None)  # 10x faster frames with software WebGL
         sc.add_light_ambient("/lights/ambient", intensity=0.9)
         sc.add_light_directional("/lights/sun", intensity=2.0, wxyz=sagittal_wxyz(-1.0), cast_shadow=False)
-        sc.add_grid("/ground", width=4.0, height=2.0, plane="xy", cell_size=0.1, section_size=0.5,
-                    plane_color=(235, 235, 228), plane_opacity=1.0, position=(0.5, 0.0, 0.0),
-                    shadow_opacity=0.0)
+        # a ground strip around the walk: the shader grid's cost scales with the pixels it covers
+        ground = sc.add_grid("/ground", width=2.0, height=0.8, plane="xy", cell_size=0.1, section_size=0.5,
+                             plane_color=(235, 235, 228), plane_opacity=1.0, position=(0.4, 0.0, 0.0),
+                             shadow_opacity=0.0)
         n = len(s.lengths)
         names = link_names(n)
         paths = link_paths(n)
@@ -123,6 +124,7 @@ class RobotScene:
         sc.add_mesh_trimesh(paths[-1] + ("/front_foot" if n == 5 else f"/foot{n}"), foot_mesh(),
                             position=(float(s.lengths[-1]), 0.0, 0.0), **NO_SHADOW)
         ov = s.overlays
+        ov["ground"] = ground
         ov["com"] = sc.add_icosphere("/overlays/com", radius=0.018, color=(230, 60, 40), **NO_SHADOW)
         ov["com_ground"] = sc.add_cylinder("/overlays/com_ground", radius=0.02, height=0.002,
                                            color=(230, 60, 40), wxyz=(1.0, 0.0, 0.0, 0.0), **NO_SHADOW)

@@ -219,9 +219,8 @@ def half_swing(
     search: float = 0.6,
     theta_switch: float | None = None,
     stop_at_touchdown: bool = False,
-    step: float = 1e-3,
+    step: float = 5e-4,
     samples: int = 201,
-    quad_nodes: int = 48,
 ) -> HalfSwing:
     """Solve eq. (12) from (theta0, dtheta0) to its turning point in closed form (eqs. 21-22).
 
@@ -229,7 +228,8 @@ def half_swing(
         search: how far from theta0 [rad] to look for the turning point.
         theta_switch: stop earlier where theta reaches this value (a switching surface theta = theta_s).
         stop_at_touchdown: stop where the swing foot reaches the ground moving down.
-        step: spline sampling of a, b [rad]; samples: output samples; quad_nodes: Gauss nodes for T.
+        step: spline sampling of a, b [rad]; samples: output samples (the time quadrature uses 8
+            Gauss nodes between consecutive samples).
 
     Raises:
         ReducedDynamicsError: alpha vanishes on the way (naming theta), or the state does not move.
@@ -249,7 +249,8 @@ def half_swing(
         far = theta0 + direction * window
         if theta_switch is not None and 0 < (theta_switch - theta0) * direction < window:
             far = theta_switch
-        pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far), max(theta0, far), step)
+        pad = 4 * step  # keep theta0 and the far end off the splines' boundary, where they are least accurate
+        pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far) - pad, max(theta0, far) + pad, step)
         grid = pint.theta if direction > 0 else pint.theta[::-1]
         grid = grid[(grid - theta0) * direction >= 0]
         Yg = pint.Y(grid, Y0)
@@ -277,22 +278,21 @@ def half_swing(
             theta_end, end = td, "touchdown"
     if abs(theta_end - theta0) < 1e-12:
         raise ReducedDynamicsError(f"no motion from theta0 = {theta0:.6f} rad")
-    # time by quadrature in phi: theta = theta0 + (theta_end - theta0) (1 - cos phi) / 2 removes the
-    # 1/sqrt(Y) singularities at both ends for a rest-to-rest swing.
+    # time by quadrature in phi (see _theta_of_phi)
     span = theta_end - theta0
-    phi_max = math.pi if end == "turning" else math.pi / 2 * 2  # the whole map
-    x, w = _gauss(quad_nodes)
-    phi = (x + 1) * phi_max / 2
-    duration = float(np.sum(w * _dt_dphi(pint, theta0, span, phi, Y0, end)) * phi_max / 2)
-    # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval
-    ph = np.linspace(0.0, phi_max, samples)
-    th = _theta_of_phi(theta0, span, ph, end)
+    floor = _rest_floor(pint, theta0, theta_end, Y0, end)
+    # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval (a
+    # composite rule, so that a switch just short of a turning point, where Y nearly vanishes at the
+    # end, is still resolved)
+    ph = np.linspace(0.0, math.pi, samples)
+    th = _theta_of_phi(theta0, span, ph)
     xs, ws = _gauss(8)
     mid = (ph[1:] + ph[:-1]) / 2
     half = (ph[1:] - ph[:-1]) / 2
     nodes = mid[:, None] + half[:, None] * xs[None, :]
-    pieces = half * np.sum(ws * _dt_dphi(pint, theta0, span, nodes, Y0, end), axis=-1)
+    pieces = half * np.sum(ws * _dt_dphi(pint, theta0, span, nodes, Y0, floor), axis=-1)
     t = np.concatenate([[0.0], np.cumsum(pieces)])
+    duration = float(t[-1])
     Y = np.clip(pint.Y(th, Y0), 0.0, None)
     if end == "turning":
         Y[-1] = 0.0
@@ -310,21 +310,44 @@ def _gauss(k: int):
     return x, w
 
 
-def _theta_of_phi(theta0, span, phi, end):
-    if end == "turning":
-        return theta0 + span * (1 - np.cos(phi)) / 2
-    # open end: theta = theta0 + span * sin(phi/2)^2 mapped on [0, pi] only near theta0 singular;
-    # for a start with Y0 > 0 nothing is singular at theta0 either: use the same map on [0, pi].
+def _theta_of_phi(theta0, span, phi):
+    """theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi]: dtheta/dphi vanishes at both ends,
+    which cancels the 1/sqrt(Y) singularities of a swing that starts or ends at rest."""
     return theta0 + span * (1 - np.cos(phi)) / 2
 
 
-def _dt_dphi(pint, theta0, span, phi, Y0, end):
-    th = _theta_of_phi(theta0, span, phi, end)
+def _dt_dphi(pint, theta0, span, phi, Y0, Y_floor):
+    """dt/dphi = |dtheta/dphi| / sqrt(Y(theta(phi))), with Y kept above ``Y_floor(theta)``: near a
+    rest end Y is tiny and the splines' O(step^4) error could make it negative."""
+    th = _theta_of_phi(theta0, span, phi)
     dth_dphi = span * np.sin(phi) / 2
-    Y = pint.Y(th, Y0)
+    Y = np.maximum(pint.Y(th, Y0), Y_floor(th))
     with np.errstate(invalid="ignore", divide="ignore"):
-        r = np.abs(dth_dphi) / np.sqrt(np.clip(Y, 1e-300, None))
+        r = np.abs(dth_dphi) / np.sqrt(Y)
     return np.where(np.abs(dth_dphi) > 0, r, 0.0)
+
+
+def _rest_floor(pint, theta0, theta_end, Y0, end):
+    """Half the linear law Y ~ |b| |theta - theta_e| at each rest end (b = -2 gamma / alpha = dY/dtheta
+    where Y = 0), as a lower bound for Y near those ends."""
+    b = -2 * pint.gamma / pint.alpha
+    ends = []
+    if Y0 == 0:
+        ends.append(theta0)
+    if end == "turning":
+        ends.append(theta_end)
+    slopes = [abs(float(np.interp(e, pint.theta, b))) for e in ends]
+
+    near = 0.05 * abs(theta_end - theta0)
+
+    def floor(th):
+        out = np.full(np.shape(th), 1e-300)
+        for e, k in zip(ends, slopes):
+            d = np.abs(th - e)
+            out = np.where(d < near, np.maximum(out, 0.5 * k * d), out)
+        return out
+
+    return floor
 
 
 def _touchdown_theta(robot, cs, grid, theta_end, direction):

@@ -219,7 +219,7 @@ def half_swing(
     search: float = 0.6,
     theta_switch: float | None = None,
     stop_at_touchdown: bool = False,
-    step: float = 5e-4,
+    step: float = 1e-3,
     samples: int = 201,
 ) -> HalfSwing:
     """Solve eq. (12) from (theta0, dtheta0) to its turning point in closed form (eqs. 21-22).
@@ -252,7 +252,7 @@ def half_swing(
         pad = 4 * step  # keep theta0 and the far end off the splines' boundary, where they are least accurate
         pint = PhaseIntegrals(robot, cs, theta0, min(theta0, far) - pad, max(theta0, far) + pad, step)
         grid = pint.theta if direction > 0 else pint.theta[::-1]
-        grid = grid[(grid - theta0) * direction >= 0]
+        grid = np.concatenate([[theta0], grid[(grid - theta0) * direction > 0]])  # Y(theta0) = Y0
         Yg = pint.Y(grid, Y0)
         neg = np.flatnonzero(Yg[1:] <= 0)
         if neg.size or pint.singular_ahead(direction) is not None or far == theta_switch:
@@ -262,7 +262,8 @@ def half_swing(
     # first sign change of Y after the start: the turning point
     if neg.size:
         k = int(neg[0]) + 1
-        theta_end = brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k]) if Yg[k] < 0 else float(grid[k])
+        theta_end = (brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k], xtol=1e-15, rtol=8.9e-16)
+                     if Yg[k] < 0 else float(grid[k]))
         end = "turning"
     singular = pint.singular_ahead(direction)
     if singular is not None and end != "turning":

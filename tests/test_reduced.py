@@ -152,3 +152,19 @@ def test_touchdown_and_switch_events(semiquad_robot, sets):
 def test_wrong_size_set_is_refused(semiquad_robot):
     with pytest.raises(rd.ReducedDynamicsError, match="has 3 coordinates, the robot 5"):
         rd.abg(semiquad_robot, polynomial_constraints([[1.0, 0.0], [0.0, 1.0]]), 2.9)
+
+
+def test_switch_just_short_of_a_turning_point(semiquad_robot, sets):
+    """A segment that starts with speed just before its turning point (a switching surface placed
+    there): finite, consistent sample times and the same duration as time integration."""
+    cs = sets["C1"]
+    full = rd.half_swing(semiquad_robot, cs, 2.895)
+    th_s = full.theta_end - 2e-6
+    first = rd.half_swing(semiquad_robot, cs, 2.895, theta_switch=th_s)
+    assert first.end == "switch"
+    rest = rd.half_swing(semiquad_robot, cs, th_s, float(first.dtheta[-1]))
+    assert rest.end == "turning" and rest.duration < 0.05
+    assert np.all(np.isfinite(rest.t)) and rest.t[-1] == rest.duration
+    m = rd.integrate(semiquad_robot, cs, th_s, float(first.dtheta[-1]), stop_at=("turning",))
+    assert abs(m.t[-1] - rest.duration) < 1e-6 * full.duration
+    assert abs(first.duration + rest.duration - full.duration) < 1e-6 * full.duration

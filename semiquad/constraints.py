@@ -116,6 +116,21 @@ class ConstraintSet:
         ddq = d1 * np.asarray(ddtheta, dtype=float)[..., None] + self.d2q_dtheta2(theta) * dtheta**2
         return q, dq, ddq
 
+    def __eq__(self, other: object) -> bool:
+        """Equal by content: coefficients, phase, definition and name."""
+        if not isinstance(other, ConstraintSet):
+            return NotImplemented
+        return (
+            self.phase == other.phase
+            and self.name == other.name
+            and self.definition == other.definition
+            and self.coeffs.shape == other.coeffs.shape
+            and bool(np.array_equal(self.coeffs, other.coeffs))
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.phase, self.name, self.coeffs.shape, self.coeffs.tobytes()))
+
     def with_name(self, name: str) -> ConstraintSet:
         return ConstraintSet(self.coeffs, self.phase, self.definition, name)
 

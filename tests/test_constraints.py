@@ -88,3 +88,14 @@ def test_linear_errors(kwargs, match):
 def test_q1_phase_requires_identity_row():
     with pytest.raises(ConstraintError, match="requires Phi_1"):
         ConstraintSet(np.array([[2.0, 0.0], [1.0, 0.0]]), "q1")
+
+
+def test_equality_by_content():
+    a = linear_constraints(**C1_DEFINITION, name="C1")
+    b = linear_constraints(**C1_DEFINITION, name="C1")
+    assert a == b and hash(a) == hash(b) and a is not b
+    assert a != linear_constraints(**C2_DEFINITION, name="C1")
+    assert a != a.with_name("other")
+    from semiquad.gait import thesis_balanced_gait
+
+    assert thesis_balanced_gait() == thesis_balanced_gait()

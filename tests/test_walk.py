@@ -23,8 +23,8 @@ def plan():
 
 
 @pytest.fixture(scope="module")
-def one_step(plan):
-    return simulate_walk(plan, 1)
+def two_steps(plan):
+    return simulate_walk(plan, 2, sample_dt=0.05)
 
 
 def test_front_stance_coordinates_match_the_pinned_model(plan):
@@ -79,10 +79,10 @@ def test_holdable_start_is_holdable(plan):
         )
 
 
-def test_first_step_follows_the_gait(plan, one_step):
-    res = one_step
+def test_first_step_follows_the_gait(plan, two_steps):
+    res = two_steps
     assert res.status == "ok"
-    (r,) = res.steps
+    r = res.steps[0]
     # the nominal gait's numbers, computed by the reduced dynamics (semiquad.gait), not by the walk
     assert abs(r.step_length - plan.gait.step_lengths[0]) < 2e-3
     assert (
@@ -96,21 +96,38 @@ def test_first_step_follows_the_gait(plan, one_step):
     assert r.x_perp_touchdown < 0.05
 
 
-def test_time_series_is_consistent(one_step):
-    res = one_step
+def test_time_series_is_consistent(two_steps):
+    res = two_steps
     k = len(res.t)
     assert res.points.shape == (k, 6, 2) and res.X.shape == (k, 7) and res.phase.shape == (k,)
     assert np.all(np.diff(res.t) >= -1e-12)
-    ss = res.phase != "DS"
-    # single support on the hind foot: it does not move
-    np.testing.assert_allclose(res.points[ss, 0], 0.0, atol=1e-6)
-    # double support: both feet stay where the front foot landed
-    ds = ~ss
-    np.testing.assert_allclose(res.points[ds, 5] - res.points[ds][0, 5], 0.0, atol=1e-6)
-    assert set(res.phase) == {"C1", "C2", "DS"}
-    assert len(res.table()) == 1 and res.table()[0]["stance"] == "hind"
+    # the first step stands on the hind foot: it does not move until that foot swings (C2m, C1m)
+    front_step = np.isin(res.phase, ["C1", "C2"])
+    np.testing.assert_allclose(res.points[front_step, 0], 0.0, atol=1e-6)
+    # the hind step stands on the front foot where it landed
+    hind_step = np.isin(res.phase, ["C2m", "C1m"])
+    landed = res.points[np.argmax(res.phase == "DS"), 5]
+    np.testing.assert_allclose(res.points[hind_step, 5] - landed, 0.0, atol=1e-6)
+    assert set(res.phase) == {"C1", "C2", "DS", "C2m", "C1m"}
+    assert [r["stance"] for r in res.table()] == ["hind", "front"]
 
 
 def test_bad_start(plan):
     with pytest.raises(WalkError, match=r"expected shape \(5,\)"):
         simulate_walk(plan, 1, q_offset=np.zeros(4))
+
+
+def test_double_support_resets_a_perturbed_step(plan, two_steps):
+    """A perturbed first step changes that step's numbers, but the double support hands the next
+    step the same start as without the perturbation (the return map's multipliers are ~0)."""
+    rng = np.random.default_rng(12)
+    off = rng.normal(0, 0.02, 5)
+    a = two_steps
+    b = simulate_walk(plan, 2, q_offset=off, sample_dt=0.05)
+    assert a.status == b.status == "ok"
+    assert abs(a.steps[0].step_length - b.steps[0].step_length) > 1e-4
+    np.testing.assert_allclose(b.steps[1].step_length, a.steps[1].step_length, atol=1e-5)
+    np.testing.assert_allclose(
+        b.steps[1].single_support_time, a.steps[1].single_support_time, atol=1e-3
+    )
+    assert min(b.steps[1].ds_margin_hind, b.steps[1].ds_margin_front) >= plan.ds_margin - 1e-6

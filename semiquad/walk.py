@@ -24,6 +24,13 @@ positions (:class:`WalkResult`), the API the studio's Walk mode plays. :func:`re
 step-to-step map (touchdown to the touchdown two steps later, one gait cycle) and
 :func:`return_map_multipliers` its numerical Jacobian's eigenvalues.
 
+What the double support does to the hybrid problem: it tracks its reference to ~1e-4 rad before it
+hands over, so the step-to-step map is a near-deadbeat reset (:func:`return_map_multipliers`: all ten
+multipliers |mu| <= 1e-6 on the thesis gait) and a perturbation only changes the step it happens in
+(``tests/test_walk.py``). The closed-loop cycle is not the thesis gait: every step starts from
+:func:`holdable_start` (some 0.1-0.2 rad off in y), so the single supports take ~2.71-2.72 s instead
+of 2.39 s and the step is 0.0762 m instead of 0.0765 m.
+
 Units: t [s], lengths [m], angles [rad], forces [N], impulses [N s].
 """
 

@@ -61,9 +61,8 @@ def coefficients(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike) -> Coeff
     d1 = cs.dq_dtheta(theta)
     d2 = cs.d2q_dtheta2(theta)
     M = robot.mass_matrix(q)
-    C = robot.coriolis(q, d1)
     alpha = np.einsum("...ij,...j->...i", M, d1)
-    beta = np.einsum("...ij,...j->...i", M, d2) + np.einsum("...ij,...j->...i", C, d1)
+    beta = np.einsum("...ij,...j->...i", M, d2) + robot.coriolis_times_dq(q, d1)  # C(Phi, Phi') Phi'
     gamma = robot.gravity(q)
     return Coefficients(alpha, beta, gamma)
 

@@ -92,8 +92,7 @@ class Robot:
 
     def coriolis_times_dq(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
         """C(q, dq) dq, shape (..., n) [N m]."""
-        dq = as_state(dq, self.n, "dq")
-        return np.einsum("...ij,...j->...i", self.coriolis(q, dq), dq)
+        return self._call("coriolis_times_dq", self._q(q), as_state(dq, self.n, "dq"))
 
     def gravity(self, q: npt.ArrayLike) -> NDArray[np.float64]:
         """G(q) = dV/dq, shape (..., n) [N m]."""

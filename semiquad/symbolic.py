@@ -160,6 +160,7 @@ def _dynamics_specs(K, V, q, dq, ndof) -> tuple[list[FunctionSpec], sp.Matrix]:
             "mass_matrix", ("q",), (n, n), _flat(M), "Mass matrix M(q), Hessian of eq. (27).", True
         ),
         FunctionSpec("coriolis", ("q", "dq"), (n, n), _flat(C), "Coriolis matrix C(q, dq), eq. (6)."),
+
         FunctionSpec("gravity", ("q",), (n,), _flat(G), "Gravity vector G(q) = dV/dq, eq. (7)."),
         FunctionSpec(
             "mass_matrix_derivative",
@@ -178,6 +179,11 @@ def _dynamics_specs(K, V, q, dq, ndof) -> tuple[list[FunctionSpec], sp.Matrix]:
         ),
     ]
     return specs, M
+
+
+def _w(l, c, k, i):
+    """Lever of absolute angle a_i in the COM of link k (eq. 26): l_i before link k, c_k on it."""
+    return l[i] if i < k else (c[k] if i == k else 0)
 
 
 def derive_pinned(n: int) -> list[FunctionSpec]:
@@ -205,6 +211,17 @@ def derive_pinned(n: int) -> list[FunctionSpec]:
     V = sum(m[k] * g * coms[k][1] for k in range(n))
 
     specs, _ = _dynamics_specs(K, V, q, dq, n)
+    # The velocity term C dq in closed form (equal to the Christoffel form, eq. 6, and much shorter):
+    # with W_ij = sum_k m_k w^k_i w^k_j, the absolute-angle equations carry
+    # h^a_i = sum_j W_ij sin(a_i - a_j) da_j^2, and h^q = T' h^a for a = T q (eq. 25; the rotor term
+    # is constant in q and adds nothing).
+    W = [[sum(m[k] * _w(l, c, k, i) * _w(l, c, k, j) for k in range(max(i, j), n)) for j in range(n)]
+         for i in range(n)]
+    ha = [sum(W[i][j] * sp.sin(a[i] - a[j]) * da[j] ** 2 for j in range(n) if j != i) for i in range(n)]
+    T = sp.Matrix(n, n, lambda i, j: 1 if j == 0 else (-1 if 1 <= j <= i else 0))
+    hq = T.T * sp.Matrix(ha)
+    specs.append(FunctionSpec("coriolis_times_dq", ("q", "dq"), (n,), _flat(hq),
+                              "Velocity term C(q, dq) dq, eq. (6), in closed form [N m]."))
     specs += _point_specs("joint", "joint points P_0 (stance foot) .. P_n (swing foot)", P, q, dq)
     specs += _point_specs("link_com", "link centres of mass", coms, q, dq)
     return specs

@@ -188,3 +188,13 @@ def test_bad_state_shapes_raise(semiquad_robot):
         semiquad_robot.coriolis(np.zeros(5), [0, 0, np.nan, 0, 0])
     with pytest.raises(sq.ModelError, match=r"u: expected shape \(\.\.\., 4\)"):
         semiquad_robot.forward_dynamics(np.zeros(5), np.zeros(5), np.zeros(5))
+
+
+def test_closed_form_velocity_term_equals_christoffel(any_robot, rng):
+    """coriolis_times_dq (absolute-angle closed form) equals C(q, dq) dq with C from eq. (6)."""
+    q, dq = states(any_robot, rng, 50)
+    np.testing.assert_allclose(
+        any_robot.coriolis_times_dq(q, dq), np.einsum("...ij,...j->...i", any_robot.coriolis(q, dq), dq),
+        rtol=1e-12, atol=1e-11,
+    )
+    np.testing.assert_allclose(any_robot.coriolis_times_dq(q[0], dq[0]), any_robot.coriolis_times_dq(q, dq)[0], rtol=1e-13, atol=1e-13)

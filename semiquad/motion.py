@@ -46,7 +46,11 @@ class MotionProfile:
 def profile(robot: Robot, cs: ConstraintSet, swing: HalfSwing, *, name: str | None = None) -> MotionProfile:
     """Sample a half swing on the full model (see module docstring)."""
     q, dq, ddq = cs.state(swing.theta, swing.dtheta, swing.ddtheta)
-    gen = robot.inverse_dynamics(q, dq, ddq)
+    co = swing.coefficients
+    if co is not None:  # eq. (13): alpha_i ddtheta + beta_i dtheta^2 + gamma_i for every row
+        gen = co.alpha * swing.ddtheta[:, None] + co.beta * swing.dtheta[:, None] ** 2 + co.gamma
+    else:
+        gen = robot.inverse_dynamics(q, dq, ddq)
     F = robot.stance_force(q, dq, ddq)
     return MotionProfile(
         name=name if name is not None else cs.name,

@@ -225,6 +225,7 @@ class HalfSwing:
     theta: NDArray[np.float64] = field(repr=False)
     dtheta: NDArray[np.float64] = field(repr=False)
     ddtheta: NDArray[np.float64] = field(repr=False)
+    coefficients: Coefficients | None = field(default=None, repr=False)  # eqs. (12)-(13) at the samples
 
     @property
     def period(self) -> float:
@@ -322,8 +323,9 @@ def half_swing(
     if end == "turning":
         Y[-1] = 0.0
     dth = direction * np.sqrt(Y)
-    ddth = acceleration(robot, cs, th, dth)
-    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth)
+    co = coefficients(robot, cs, th)
+    ddth = -(co.beta[:, 0] * Y + co.gamma[:, 0]) / co.alpha[:, 0]
+    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth, co)
 
 
 @functools.lru_cache(maxsize=8)

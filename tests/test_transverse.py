@@ -159,7 +159,8 @@ def test_linearization_matches_finite_differences(semiquad_robot, c1_orbit, c1_l
     # first row: eqs. (60); the rest is the chain of integrators of eq. (59)
     np.testing.assert_allclose(A[0], Afd[0], rtol=1e-4, atol=1e-5 * np.abs(A[0]).max())
     np.testing.assert_allclose(A[1:], Afd[1:], atol=1e-4)
-    np.testing.assert_allclose(B, Bfd, rtol=1e-5, atol=1e-6 * np.abs(B[0]).max())
+    np.testing.assert_allclose(B[0], Bfd[0], rtol=1e-5, atol=1e-6 * np.abs(B[0]).max())
+    np.testing.assert_allclose(B[1:], Bfd[1:], rtol=1e-5, atol=1e-7)  # O(1) integrator rows: FD noise ~1e-9
 
 
 def test_linearization_spline_matches_exact(c1_lin):

@@ -32,7 +32,7 @@ from scipy.integrate import solve_ivp
 from semiquad.constraints import ConstraintSet
 from semiquad.errors import SemiQuadError
 from semiquad.orbit import Orbit, periodic_orbit
-from semiquad.riccati import PeriodicRiccatiSolution, solve_one_shot
+from semiquad.riccati import PeriodicRiccatiSolution, solve_periodic_riccati
 from semiquad.robot import Robot
 from semiquad.transverse import TransverseLinearization, coordinates, feedback_transform, transverse_linearization
 
@@ -119,13 +119,14 @@ def design_controller(
     schedule: Schedule = "projection",
     samples: int = 800,
 ) -> TransverseController:
-    """Orbit from rest at ``theta0``, its transverse linearization, the one-shot Riccati gain.
+    """Orbit from rest at ``theta0``, its transverse linearization, the periodic Riccati gain (one-shot,
+    or backward orthogonal iteration where the monodromy is too ill-conditioned for it).
 
     Q, R default to :func:`semiquad.riccati.transverse_weights` (n).
     """
     orbit = periodic_orbit(robot, cs, theta0)
     lin = transverse_linearization(orbit, samples=samples)
-    sol = solve_one_shot(lin, Q, R, steps=steps)
+    sol = solve_periodic_riccati(lin, Q, R, steps=steps)
     return TransverseController(orbit, lin, sol, _schedule(schedule))
 
 

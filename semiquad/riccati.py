@@ -298,10 +298,18 @@ def solve_one_shot(
     mu = np.linalg.eigvals(Psi)
     mu = mu[np.argsort(np.abs(mu))]
     on_circle = np.abs(np.abs(mu) - 1.0) < circle_tol
-    if sdim != m or np.any(on_circle):
+    inside = int(np.sum(np.abs(mu) < 1 - circle_tol))
+    if inside != m or np.any(on_circle):
         raise NoStabilizingSolutionError(
-            f"no stabilising periodic solution: the Hamiltonian monodromy has {int(np.sum(np.abs(mu) < 1 - circle_tol))} "
-            f"multipliers inside the unit circle and {int(on_circle.sum())} on it, expected {m} inside and none on it",
+            f"no stabilising periodic solution: the Hamiltonian monodromy has {inside} multipliers inside "
+            f"the unit circle and {int(on_circle.sum())} on it, expected {m} inside and none on it",
+            mu,
+        )
+    if sdim != m:
+        raise NoStabilizingSolutionError(
+            f"the monodromy is too ill-conditioned for the one-shot method (multipliers from {np.abs(mu).min():.3g} "
+            f"to {np.abs(mu).max():.3g}; the ordered Schur form found {sdim} inside instead of {m}): "
+            "use solve_orthogonal",
             mu,
         )
     W = Z[:, :m]
@@ -322,6 +330,84 @@ def solve_one_shot(
             W, _ = np.linalg.qr(E[k] @ W)
     hmult = mu.astype(complex)
     return _finish(system, "one-shot", t, P, Q, R, tic, hmult, 1, steps)
+
+
+# --- backward orthogonal iteration: robust when the multipliers spread over many decades ---------------
+
+
+def solve_orthogonal(
+    system: PeriodicSystem,
+    Q: npt.ArrayLike | None = None,
+    R: npt.ArrayLike | None = None,
+    *,
+    steps: int = 400,
+    tol: float = 1e-12,
+    max_periods: int = 200,
+    max_condition: float = 1e10,
+    seed: int = 0,
+) -> PeriodicRiccatiSolution:
+    """The stabilising periodic solution of eq. (64) without forming the monodromy.
+
+    The stable invariant subspace of the Hamiltonian monodromy (multipliers inside the unit circle) is
+    the dominant one of the flow run backwards in time. Orthogonal (subspace) iteration backwards over
+    the step maps exp(Omega_k) of the one-shot method, with a QR factorisation after every step,
+    converges to it at the rate (largest stable multiplier)^2 per period and never multiplies more than
+    one step's map, so it works when the multipliers spread over tens of decades (where the one-shot
+    method's product loses the stable subspace to round-off). The last backward period gives
+    [X(t); Y(t)] at every grid time, and P = Y X^-1 as in the one-shot method.
+
+    Raises:
+        NoStabilizingSolutionError: no convergence within ``max_periods`` (a multiplier on or near the
+            unit circle), or X(t) singular.
+    """
+    Q, R, m, p = _check_weights(system, Q, R)
+    tic = time.perf_counter()
+    t = _grid(system.period, steps)
+    E = _magnus_exponentials(_hamiltonian(system, Q, np.linalg.inv(R)), t)
+    W, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(2 * m, m)))
+    Ws = np.empty((steps + 1, 2 * m, m))
+    for period in range(1, max_periods + 1):
+        W0 = W
+        Ws[steps] = W
+        for k in range(steps - 1, -1, -1):
+            W, _ = np.linalg.qr(np.linalg.solve(E[k], W))
+            Ws[k] = W
+        # distance between the subspaces at t = 0 of two consecutive periods
+        gap = np.linalg.norm(W - W0 @ (W0.T @ W), 2)
+        if gap < tol and period > 1:
+            break
+    else:
+        raise NoStabilizingSolutionError(
+            f"backward orthogonal iteration did not converge in {max_periods} periods (subspace gap {gap:.3g}): "
+            "a multiplier is on or near the unit circle",
+            np.array([], dtype=complex),
+        )
+    P = np.empty((steps + 1, m, m))
+    for k in range(steps + 1):
+        X, Y = Ws[k][:m], Ws[k][m:]
+        cond = np.linalg.cond(X)
+        if not np.isfinite(cond) or cond > max_condition:
+            raise NoStabilizingSolutionError(
+                f"no stabilising periodic solution: X(t) in P = Y X^-1 is singular at t = {t[k]:.4g} s "
+                f"(condition {cond:.3g}): an unstable mode is uncontrollable or unobserved by Q",
+                np.array([], dtype=complex),
+            )
+        P[k] = np.linalg.solve(X.T, Y.T).T
+    return _finish(system, "orthogonal iteration", t, P, Q, R, tic, np.array([], dtype=complex), period, steps)
+
+
+def solve_periodic_riccati(
+    system: PeriodicSystem, Q: npt.ArrayLike | None = None, R: npt.ArrayLike | None = None, *, steps: int = 400
+) -> PeriodicRiccatiSolution:
+    """The one-shot method (section 5.2), or backward orthogonal iteration where the monodromy is too
+    ill-conditioned for it. A system with no stabilising solution raises from both."""
+    try:
+        return solve_one_shot(system, Q, R, steps=steps)
+    except NoStabilizingSolutionError as first:
+        try:
+            return solve_orthogonal(system, Q, R, steps=steps)
+        except NoStabilizingSolutionError:
+            raise first from None
 
 
 # --- backward integration of eq. (64): the baseline -------------------------------------------------

@@ -59,7 +59,7 @@ from semiquad.floating import FloatingModel, floating_from_pinned, pinned_from_f
 from semiquad.gait import GaitResult, compute_gait, thesis_balanced_gait
 from semiquad.impact import ImpactModel, cone_margin, impact
 from semiquad.orbit import periodic_orbit
-from semiquad.riccati import RiccatiError, solve_backward, solve_one_shot, transverse_weights
+from semiquad.riccati import solve_periodic_riccati, transverse_weights
 from semiquad.robot import Robot
 from semiquad.symmetry import reversed_coordinates
 from semiquad.transverse import coordinates, transverse_linearization
@@ -161,12 +161,8 @@ def design_walk(
         orbit = periodic_orbit(s.robot, s.constraints, float(s.swing.theta[0]))
         lin = transverse_linearization(orbit)
         Q, R = transverse_weights(s.robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy)
-        try:
-            sol = solve_one_shot(lin, Q, R)
-            methods.append("one-shot")
-        except RiccatiError:
-            sol = solve_backward(lin, Q, R)
-            methods.append("backward")
+        sol = solve_periodic_riccati(lin, Q, R)  # one-shot, or orthogonal iteration where it fails
+        methods.append(sol.method)
         ctrls.append(TransverseController(orbit, lin, sol, "projection"))
     steps, stances, goals = [], [], []
     i = 0

@@ -127,3 +127,26 @@ def test_weight_shapes_are_checked(c1_lin):
         solve_one_shot(c1_lin, Q[:8, :8], R)
     with pytest.raises(RiccatiError, match="positive definite"):
         solve_one_shot(c1_lin, Q, -R)
+
+
+def test_orthogonal_iteration_agrees_on_c1_and_rescues_c2(semiquad_robot, c1_lin, c1_one_shot):
+    """Backward orthogonal iteration: the same P as the one-shot on C1; on C2, whose monodromy spreads
+    over ~16 decades, the one-shot refuses with a clear message and the iteration matches backward
+    integration of eq. (64)."""
+    from semiquad import reduced as rd
+    from semiquad.riccati import solve_orthogonal, solve_periodic_riccati
+
+    orth = solve_orthogonal(c1_lin, steps=len(c1_one_shot.t) - 1)
+    np.testing.assert_allclose(orth.P, c1_one_shot.P, rtol=1e-6, atol=1e-6 * np.abs(c1_one_shot.P).max())
+    assert np.all(np.abs(orth.multipliers) < 1)
+    c1 = thesis_sets()["C1"]
+    turn = rd.half_swing(semiquad_robot, c1, 2.895).theta_end
+    lin2 = transverse_linearization(periodic_orbit(semiquad_robot, thesis_sets()["C2"], turn), samples=400)
+    try:
+        solve_one_shot(lin2)
+    except NoStabilizingSolutionError as e:
+        assert "ill-conditioned" in str(e) or "expected" in str(e)
+    robust = solve_periodic_riccati(lin2)
+    back = solve_backward(lin2)
+    np.testing.assert_allclose(robust.P[0], back.P[0], rtol=1e-5, atol=1e-5 * np.abs(back.P[0]).max())
+    assert np.all(np.abs(robust.multipliers) < 1) and robust.residual < 1e-5

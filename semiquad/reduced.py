@@ -30,7 +30,6 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
 from semiquad.constraints import ConstraintSet
@@ -132,11 +131,36 @@ def equilibria(robot: Robot, cs: ConstraintSet, lo: float, hi: float, *, points:
 # --- closed form, eqs. (20)-(22) ------------------------------------------------------------------
 
 
-class PhaseIntegrals:
-    """A(theta) and F(theta) = int exp(A) b on an interval, as exact antiderivatives of cubic splines.
+class _Antiderivative:
+    """G(x) = int_{x_0}^{x} f on a uniform grid, from samples of f and f', with O(h^4) error.
 
-    Y(theta; Y0) = exp(-A(theta)) (Y0 + F(theta)) solves eq. (21) with Y(theta0) = Y0.
-    The splines interpolate a and b sampled every ``step`` rad; their error is O(step^4).
+    Node values by the end-corrected trapezoid rule, h/2 (f_i + f_i+1) + h^2/12 (f'_i - f'_i+1); between
+    nodes the cubic Hermite interpolant of G, whose derivatives at the nodes are f_i themselves.
+    """
+
+    def __init__(self, x: NDArray[np.float64], f: NDArray[np.float64], df: NDArray[np.float64]):
+        self.x0 = float(x[0])
+        self.h = float(x[1] - x[0])
+        self.f = f
+        steps = 0.5 * self.h * (f[:-1] + f[1:]) + self.h**2 / 12 * (df[:-1] - df[1:])
+        self.nodes = np.concatenate([[0.0], np.cumsum(steps)])
+
+    def __call__(self, t) -> NDArray[np.float64]:
+        t = np.asarray(t, dtype=float)
+        u = (t - self.x0) / self.h
+        i = np.clip(np.floor(u).astype(int), 0, self.nodes.size - 2)
+        s = u - i
+        s2, s3 = s * s, s * s * s
+        G, f, h = self.nodes, self.f, self.h
+        return ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
+                + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
+
+
+class PhaseIntegrals:
+    """A(theta) and F(theta) = int exp(A) b on an interval (:class:`_Antiderivative`, error O(step^4)).
+
+    Y(theta; Y0) = exp(-A(theta)) (Y0 + F(theta)) solves eq. (21) with Y(theta0) = Y0; a and b are
+    sampled every ``step`` rad.
     """
 
     def __init__(self, robot: Robot, cs: ConstraintSet, theta0: float, lo: float, hi: float, step: float = 1e-3):
@@ -163,10 +187,16 @@ class PhaseIntegrals:
         self.alpha, self.beta, self.gamma = al, be, ga
         a = 2 * be / al
         b = -2 * ga / al
-        A = CubicSpline(th, a).antiderivative()
-        self._A = lambda t: A(t) - A(self.theta0)
-        eb = CubicSpline(th, np.exp(self._A(th)) * b).antiderivative()
-        self._F = lambda t: eb(t) - eb(self.theta0)
+        h = float(th[1] - th[0])
+        da = np.gradient(a, h, edge_order=2)
+        A = _Antiderivative(th, a, da)
+        A0 = A(self.theta0)
+        self._A = lambda t: A(t) - A0
+        e = np.exp(A.nodes - A0) * b  # integrand of F at the nodes, and its derivative
+        de = np.exp(A.nodes - A0) * (a * b + np.gradient(b, h, edge_order=2))
+        F = _Antiderivative(th, e, de)
+        F0 = F(self.theta0)
+        self._F = lambda t: F(t) - F0
 
     def singular_ahead(self, direction: int) -> float | None:
         """Where alpha vanishes next when moving in ``direction`` (+1 / -1), if inside the interval."""
@@ -270,7 +300,7 @@ def half_swing(
         direction = 1 if ddth0 > 0 else -1
     Y0 = dtheta0**2
     # look for the turning point in a short window first (most swings are small), then the full one
-    for window in sorted({min(search, 0.1), search}):
+    for window in sorted({min(search, 0.1), min(search, 0.25), search}):
         far = theta0 + direction * window
         if theta_switch is not None and 0 < (theta_switch - theta0) * direction < window:
             far = theta_switch

@@ -30,7 +30,9 @@ from semiquad.robot import Robot
 from studio import controller, panels, plots
 from studio.design import Design, DesignError
 from studio.pipeline import FastResult, compute_fast, compute_neighbours
+from studio.sweep_panel import SweepPanel
 from studio.scene import RobotScene, pose_at
+from studio.optimize_panel import OptimizePanel
 from studio.state import Session, StudioState, read_session
 from studio.worker import LatestWorker, Token
 
@@ -140,6 +142,8 @@ class Studio:
     def close(self) -> None:
         """Stop playback, the workers and the server."""
         self._closed.set()
+        self.sweep_panel.close()
+        self.optimize_panel.close()
         self.slow.cancel()
         self.fast.close()
         self.slow.close(timeout=2.0)  # a controller design in progress has no cancellation point
@@ -183,22 +187,40 @@ class Studio:
         """Load a gait file; refused uploads leave the state exactly as it was."""
         if len(content) > MAX_UPLOAD:
             msg = f"upload refused: {name} is {len(content)} bytes, over the 1 MB limit"
-        else:
-            try:
-                doc = loads_gait(content, source=name)
-                n = next(iter(doc.gait.sets.values())).n
-                if n != self.robot.n:
-                    raise GaitFileError(f"{name}: the gait has {n} coordinates, the robot {self.robot.n}")
-                design = Design.from_document(doc, self.robot)
-            except SemiQuadError as e:
-                msg = f"upload refused: {e}"
-            else:
-                self._apply(self.state.replace(design, loaded=True), sync=True)
-                msg = f"loaded {doc.gait.name or name} from {name}"
-                self._set_status(msg, "info")
-                return Upload(True, msg)
-        self._set_status(msg, "error")
-        return Upload(False, msg)
+            self._set_status(msg, "error")
+            return Upload(False, msg)
+        try:
+            doc = loads_gait(content, source=name)
+        except SemiQuadError as e:
+            msg = f"upload refused: {e}"
+            self._set_status(msg, "error")
+            return Upload(False, msg)
+        return self.load_document(doc, name, refused="upload refused", loaded=True)
+
+    def load_document(self, doc: GaitDocument, name: str, *, refused: str = "load refused",
+                      loaded: bool = False) -> Upload:
+        """Load a gait document (an upload, an optimised step, a fitted recording, a sweep cell) as one
+        undoable edit; a document the studio cannot represent leaves the state exactly as it was."""
+        try:
+            n = next(iter(doc.gait.sets.values())).n
+            if n != self.robot.n:
+                raise GaitFileError(f"{name}: the gait has {n} coordinates, the robot {self.robot.n}")
+            design = Design.from_document(doc, self.robot)
+        except SemiQuadError as e:
+            msg = f"{refused}: {e}"
+            self._set_status(msg, "error")
+            return Upload(False, msg)
+        return self.load_design(design, f"loaded {doc.gait.name or name} from {name}", loaded=loaded)
+
+    def load_design(self, design: Design, message: str, *, loaded: bool = False) -> Upload:
+        """Replace the whole design as one undoable edit (the sliders follow)."""
+        self._apply(self.state.replace(design, loaded=loaded), sync=True)
+        self._set_status(message, "info")
+        return Upload(True, message)
+
+    def set_status(self, message: str, kind: str) -> None:
+        """The status line (kind 'ok', 'busy', 'error' or 'info'); for the panels' messages."""
+        self._set_status(message, kind)
 
     def show_time(self, t: float) -> None:
         """Move the robot to time t [s] of the gait (or of the closed-loop run)."""
@@ -231,6 +253,8 @@ class Studio:
         ctrl_tab = tabs.add_tab("Control", viser.Icon.STEERING_WHEEL)
         play_tab = tabs.add_tab("Play", viser.Icon.PLAYER_PLAY)
         files_tab = tabs.add_tab("Files", viser.Icon.FILES)
+        sweep_tab = tabs.add_tab("Sweep", viser.Icon.GRID_DOTS)
+        optimize_tab = tabs.add_tab("Optimise", viser.Icon.TARGET)
         self.gui_design = panels.build_design_controls(gui, self._tune_tab, design, self._on_edit)
         with ctrl_tab:
             self.gui_ctrl = panels.build_controller(gui, design, self._on_edit)
@@ -239,6 +263,8 @@ class Studio:
         with files_tab:
             self.gui_files = panels.build_files(gui)
         self.gui_plots = panels.build_plots(gui)
+        self.sweep_panel = SweepPanel(self, sweep_tab)
+        self.optimize_panel = OptimizePanel(self, optimize_tab)
         self.gui_play.time.on_update(lambda _e: self.show_time(self.gui_play.time.value))
         self.gui_play.playing.on_update(lambda _e: self._on_playing())
         self.gui_play.source.on_update(lambda _e: self._on_source())

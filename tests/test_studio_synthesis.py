@@ -1,0 +1,135 @@
+"""The Sweep and Optimise tabs driven headless through their GUI handles (small jobs run to the end)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import semiquad as sq
+from semiquad.gaitfile import load_gait
+from semiquad.optimize import OptimizeError
+from studio.app import Studio
+
+TIMEOUT = 120.0
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    s = Studio(sq.Robot.load(), load_gait(), port=0, autosave=tmp_path_factory.mktemp("state") / "session.json",
+               coalesce=0.0, with_controller=False)
+    assert s.wait_idle(TIMEOUT)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def fresh(studio):
+    studio.reset()
+    assert studio.wait_idle(TIMEOUT)
+    return studio
+
+
+def run_sweep(s: Studio, points: int) -> None:
+    sp = s.sweep_panel
+    sp.points.value = points
+    assert sp.start_sweep()
+
+
+def test_sweep_3x3_heat_map_and_cell_load_is_one_undoable_edit(fresh):
+    sp = fresh.sweep_panel
+    sp.set.value, sp.x.value, sp.y.value = "C1", "theta0", "thetap"
+    run_sweep(fresh, 3)
+    assert sp.task.wait(TIMEOUT)
+    assert sp.run is not None and sp.run.table.complete and len(sp.run.table.errors) == 9
+    assert "9/9 designs" in sp.info.content
+    img = np.asarray(sp.image.image)
+    assert img.ndim == 3 and img.shape[2] == 3 and img.shape[0] == img.shape[1]
+    sp.cell_x.value, sp.cell_y.value = 2, 1
+    xs, ys, _, idx = sp.slice()
+    before = fresh.state.design
+    assert sp.load_cell()
+    d = fresh.state.design
+    assert d.value("C1.theta0") == pytest.approx(xs[2]) and d.value("C1.thetap") == pytest.approx(ys[1])
+    assert sp.x_lo.value < xs[2] <= sp.x_hi.value
+    assert fresh.gui_design.inputs["C1.theta0"].value == pytest.approx(xs[2])  # the sliders follow
+    fresh.undo()
+    assert fresh.state.design == before
+    sp.value.value = "feasible"
+    _, _, Z, _ = sp.slice()
+    assert set(np.unique(Z[np.isfinite(Z)])) <= {0.0, 1.0}
+
+
+def test_sweep_refuses_one_parameter_twice(fresh):
+    sp = fresh.sweep_panel
+    sp.x.value = sp.y.value = "thetap"
+    assert not sp.start_sweep()
+    assert "refused" in sp.info.content
+    sp.x.value = "theta0"
+
+
+def test_sweep_cancel_keeps_the_rows_so_far(fresh):
+    sp = fresh.sweep_panel
+    sp.x.value, sp.y.value = "theta0", "phi0_q2"
+    run_sweep(fresh, 25)
+    sp.task.cancel()  # what the Cancel button does
+    assert sp.task.wait(TIMEOUT)
+    t = sp.run.table
+    assert not t.complete and "cancelled" in sp.info.content
+    assert 0 < sum(e != "not run" for e in t.errors) < 625
+
+
+def test_newer_sweep_drops_the_older(fresh):
+    sp = fresh.sweep_panel
+    sp.x.value, sp.y.value = "theta0", "thetap"
+    run_sweep(fresh, 25)
+    run_sweep(fresh, 3)
+    assert sp.task.wait(TIMEOUT)
+    assert len(sp.run.table.errors) == 9 and sp.run.table.complete
+
+
+def test_optimisation_of_two_generations_loads_as_one_undoable_edit(fresh):
+    op = fresh.optimize_panel
+    op.maxiter.value, op.popsize.value = 2, 3
+    assert op.start_run()
+    assert op.task.wait(TIMEOUT)
+    res = op.result
+    assert res is not None and res.iterations == 2 and not res.interrupted
+    assert "best score" in op.info.content and not op.load.disabled
+    before = fresh.state.design
+    assert op.load_result()
+    assert fresh.wait_idle(TIMEOUT)
+    assert fresh.state.design != before and fresh.good is not None
+    assert fresh.state.design.segments[-1].until == "touchdown"
+    fresh.undo()
+    assert fresh.state.design == before
+    assert fresh.wait_idle(TIMEOUT)
+
+
+def test_optimisation_stop_keeps_the_best_so_far(fresh):
+    op = fresh.optimize_panel
+    op.maxiter.value, op.popsize.value = 200, 3
+    assert op.start_run()
+    op.task.cancel()
+    assert op.task.wait(TIMEOUT)
+    assert op.result.interrupted and op.result.iterations < 200
+    assert "stopped" in op.info.content and np.isfinite(op.result.score)
+
+
+def test_optimisation_refusals_leave_the_state_unchanged(fresh):
+    op = fresh.optimize_panel
+    for h in op.weights.values():
+        h.value = 0.0
+    assert not op.start_run() and "refused" in op.info.content
+    op.weights["max_speed_sum"].value = 1.0
+
+    class Unbuildable:
+        score = float("inf")
+
+        def document(self):
+            raise OptimizeError("no design could be built: clearance")
+
+    op.result = Unbuildable()
+    before, rev = fresh.state.design, fresh.state.revision
+    assert not op.load_result()
+    assert fresh.state.design == before and fresh.state.revision == rev
+    assert "refused" in fresh.status[0] and fresh.status[1] == "error"

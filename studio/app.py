@@ -33,6 +33,7 @@ from studio.pipeline import FastResult, compute_fast, compute_neighbours
 from studio.sweep_panel import SweepPanel
 from studio.scene import RobotScene, pose_at
 from studio.optimize_panel import OptimizePanel
+from studio.recording_panel import RecordingPanel
 from studio.state import Session, StudioState, read_session
 from studio.worker import LatestWorker, Token
 
@@ -144,6 +145,7 @@ class Studio:
         self._closed.set()
         self.sweep_panel.close()
         self.optimize_panel.close()
+        self.recording_panel.close()
         self.slow.cancel()
         self.fast.close()
         self.slow.close(timeout=2.0)  # a controller design in progress has no cancellation point
@@ -255,6 +257,7 @@ class Studio:
         files_tab = tabs.add_tab("Files", viser.Icon.FILES)
         sweep_tab = tabs.add_tab("Sweep", viser.Icon.GRID_DOTS)
         optimize_tab = tabs.add_tab("Optimise", viser.Icon.TARGET)
+        recording_tab = tabs.add_tab("Recording", viser.Icon.WAVE_SINE)
         self.gui_design = panels.build_design_controls(gui, self._tune_tab, design, self._on_edit)
         with ctrl_tab:
             self.gui_ctrl = panels.build_controller(gui, design, self._on_edit)
@@ -265,6 +268,7 @@ class Studio:
         self.gui_plots = panels.build_plots(gui)
         self.sweep_panel = SweepPanel(self, sweep_tab)
         self.optimize_panel = OptimizePanel(self, optimize_tab)
+        self.recording_panel = RecordingPanel(self, recording_tab)
         self.gui_play.time.on_update(lambda _e: self.show_time(self.gui_play.time.value))
         self.gui_play.playing.on_update(lambda _e: self._on_playing())
         self.gui_play.source.on_update(lambda _e: self._on_source())

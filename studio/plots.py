@@ -238,3 +238,27 @@ def empty_plot(labels: tuple[str, ...]) -> PlotData:
     return PlotData(tuple([x] + [np.full(2, np.nan) for _ in labels[1:]]),
                     tuple([{"label": labels[0]}] + [{"label": lab, "stroke": _color(k), "width": 2}
                                                    for k, lab in enumerate(labels[1:])]))
+
+
+def recording_vs_reduced(t: NDArray[np.float64], q: NDArray[np.float64],
+                         compared: list[tuple[NDArray[np.float64], NDArray[np.float64]]]) -> PlotData:
+    """Recorded joint angles q_j(t) (solid) and the reduced dynamics' q_j (dashed) over the recording.
+
+    ``compared``: per segment, (times (k,), angles (k, n)) of the integrated reduced dynamics; they are
+    drawn on the recording's times within each segment's compared span (NaN elsewhere).
+    """
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    n = q.shape[1]
+    red = np.full(q.shape, np.nan)
+    for tc, qc in compared:
+        if len(tc) < 2:
+            continue
+        m = (t >= tc[0]) & (t <= tc[-1])
+        for j in range(n):
+            red[m, j] = np.interp(t[m], tc, qc[:, j])
+    data = [t] + [q[:, j] for j in range(n)] + [red[:, j] for j in range(n)]
+    series = [{"label": "t [s]"}] + [{"label": f"q{j + 1} recorded", "stroke": _color(j), "width": 2}
+                                     for j in range(n)]
+    series += [{"label": f"q{j + 1} reduced", "stroke": _color(j), "width": 1, "dash": [5, 4]} for j in range(n)]
+    return PlotData(tuple(data), tuple(series), X_LINEAR)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -133,3 +135,44 @@ def test_optimisation_refusals_leave_the_state_unchanged(fresh):
     assert not op.load_result()
     assert fresh.state.design == before and fresh.state.revision == rev
     assert "refused" in fresh.status[0] and fresh.status[1] == "error"
+
+
+RECORDINGS = Path(__file__).resolve().parents[1] / "assets" / "recordings"
+
+
+@pytest.mark.parametrize("name", ["vhc_smooth.npz", "pd_step_7dof.csv"])
+def test_recording_fit_chart_and_load_as_gait(fresh, name):
+    rp = fresh.recording_panel
+    ok, _ = rp.submit(name, (RECORDINGS / name).read_bytes())
+    assert ok and rp.task.wait(TIMEOUT)
+    assert rp.fit is not None and len(rp.fit.segments) >= 1
+    assert "| q1 |" in rp.errors.content and "reduced dynamics within" in rp.info.content
+    data = [np.asarray(a) for a in rp.chart.data]
+    n = fresh.robot.n
+    assert len(data) == 1 + 2 * n and np.isfinite(data[1 + n]).any()  # the reduced q is drawn
+    assert not rp.load.disabled
+    before = fresh.state.design
+    assert rp.load_fit()
+    d = fresh.state.design
+    assert not d.sets and [f[0] for f in d.fixed_sets] == [s.constraints.name for s in rp.fit.segments]
+    assert fresh.wait_idle(TIMEOUT) and fresh.good is not None and not fresh.stale
+    assert not fresh.gui_design.inputs.get("C1.theta0")  # polynomial sets: no sliders
+    fresh.undo()
+    assert fresh.state.design == before
+    assert "C1.theta0" in fresh.gui_design.inputs
+
+
+@pytest.mark.parametrize("name, content, reason", [
+    ("big.csv", b"t,q1\n" + b"0" * 1_000_001, "over the 1 MB limit"),
+    ("motion.txt", b"t,q1\n", "expected a .csv or .npz"),
+    ("bad.csv", b"t,q1,q2,q3,q4,q5\n0,1,2,3,4,5\n0.1,1,abc,3,4,5\n", "line 3, column 3 (q2)"),
+    ("bad.npz", b"PK not a zip", "bad.npz"),
+])
+def test_bad_recordings_are_refused_with_the_reason(fresh, name, content, reason):
+    rp = fresh.recording_panel
+    before, rev, fit = fresh.state.design, fresh.state.revision, rp.fit
+    ok, msg = rp.submit(name, content)
+    assert rp.task.wait(TIMEOUT)
+    assert reason in rp.info.content and rp.info.content.startswith("recording refused")
+    assert "Traceback" not in rp.info.content
+    assert fresh.state.design == before and fresh.state.revision == rev and rp.fit is fit

@@ -35,6 +35,7 @@ from studio.scene import RobotScene, pose_at
 from studio.optimize_panel import OptimizePanel
 from studio.recording_panel import RecordingPanel
 from studio.state import Session, StudioState, read_session
+from studio.walk_panel import WalkPanel
 from studio.worker import LatestWorker, Token
 
 log = logging.getLogger(__name__)
@@ -146,6 +147,7 @@ class Studio:
         self.sweep_panel.close()
         self.optimize_panel.close()
         self.recording_panel.close()
+        self.walk_panel.close()
         self.slow.cancel()
         self.fast.close()
         self.slow.close(timeout=2.0)  # a controller design in progress has no cancellation point
@@ -230,6 +232,11 @@ class Studio:
             self._t = float(t)
             good = self.good
             ctrl = self.control
+            track = self.walk_panel.track
+            if self.gui_play.source.value == "walk" and track is not None:
+                with self.server.atomic():
+                    self.scene.set_pose(track.points_at(self._t))
+                return
             if self.gui_play.source.value == "closed loop" and ctrl is not None and ctrl.duration > 0:
                 with self.server.atomic():
                     self.scene.set_pose(ctrl.points(self._t))
@@ -258,6 +265,7 @@ class Studio:
         sweep_tab = tabs.add_tab("Sweep", viser.Icon.GRID_DOTS)
         optimize_tab = tabs.add_tab("Optimise", viser.Icon.TARGET)
         recording_tab = tabs.add_tab("Recording", viser.Icon.WAVE_SINE)
+        walk_tab = tabs.add_tab("Walk", viser.Icon.WALK)
         self.gui_design = panels.build_design_controls(gui, self._tune_tab, design, self._on_edit)
         with ctrl_tab:
             self.gui_ctrl = panels.build_controller(gui, design, self._on_edit)
@@ -269,6 +277,7 @@ class Studio:
         self.sweep_panel = SweepPanel(self, sweep_tab)
         self.optimize_panel = OptimizePanel(self, optimize_tab)
         self.recording_panel = RecordingPanel(self, recording_tab)
+        self.walk_panel = WalkPanel(self, walk_tab)
         self.gui_play.time.on_update(lambda _e: self.show_time(self.gui_play.time.value))
         self.gui_play.playing.on_update(lambda _e: self._on_playing())
         self.gui_play.source.on_update(lambda _e: self._on_source())
@@ -411,9 +420,7 @@ class Studio:
                 for name, pd in plots.time_plots(fast).items():
                     self._set_chart(name, pd)
                 self.gui_plots.feasibility.content = panels.feasibility_html(list(res.report.checks), stale=False)
-                t = self.gui_play.time
-                t.max = max(0.01, round(res.period, 2))
-                t.value = min(t.value, t.max)
+                self._fit_time_slider()
                 self.scene.set_gait_overlays(res)
                 n_bad = len(res.report.failures)
                 self._set_status(
@@ -513,9 +520,30 @@ class Studio:
         self.gui_play.time.disabled = bool(self.gui_play.playing.value)
 
     def _on_source(self) -> None:
-        if self.gui_play.source.value == "closed loop" and self.control is None:
+        src = self.gui_play.source.value
+        if src == "closed loop" and self.control is None:
             self._set_status("closed-loop playback: no closed-loop run (controller not available)", "info")
+        if src == "walk" and self.walk_panel.track is None:
+            self._set_status("walk playback: no walk yet (run one in the Walk tab)", "info")
+        self._fit_time_slider()
         self.show_time(self._t)
+
+    def walk_ready(self) -> None:
+        """A walk finished: the Play tab's time slider covers it when it is shown."""
+        self._fit_time_slider()
+        if self.gui_play.source.value == "walk":
+            self.show_time(self._t)
+
+    def _fit_time_slider(self) -> None:
+        with self._lock:
+            track, good = self.walk_panel.track, self.good
+            t = self.gui_play.time
+            if self.gui_play.source.value == "walk" and track is not None:
+                t.max = max(0.01, round(track.duration, 2))
+            elif good is not None:
+                t.max = max(0.01, round(good.gait.period, 2))
+            t.value = min(t.value, t.max)
+            self._t = min(self._t, t.max)
 
     def _play_loop(self) -> None:
         last = time.monotonic()
@@ -528,8 +556,10 @@ class Studio:
                 good, ctrl = self.good, self.control
             if good is None:
                 continue
-            period = ctrl.duration if (self.gui_play.source.value == "closed loop" and ctrl is not None) \
-                else good.gait.period
+            track = self.walk_panel.track
+            src = self.gui_play.source.value
+            period = ctrl.duration if (src == "closed loop" and ctrl is not None) \
+                else track.duration if (src == "walk" and track is not None) else good.gait.period
             t = (self._t + dt * float(self.gui_play.speed.value)) % max(period, 1e-6)
             try:
                 self._t = t

@@ -197,7 +197,7 @@ def build_playback(gui: viser.GuiApi) -> PlaybackPanel:
     playing = gui.add_checkbox("Playing", False)
     t = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0)
     speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
-    source = gui.add_dropdown("Show", ("gait", "closed loop"), initial_value="gait")
+    source = gui.add_dropdown("Show", ("gait", "closed loop", "walk"), initial_value="gait")
     return PlaybackPanel(playing, t, speed, source)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -176,3 +177,71 @@ def test_bad_recordings_are_refused_with_the_reason(fresh, name, content, reason
     assert reason in rp.info.content and rp.info.content.startswith("recording refused")
     assert "Traceback" not in rp.info.content
     assert fresh.state.design == before and fresh.state.revision == rev and rp.fit is fit
+
+
+def test_walk_of_one_step_plays_in_the_scene_with_the_step_table(fresh):
+    """A real walk: the controllers' design (~4 s) and one step on the full dynamics (~5 s)."""
+    wp = fresh.walk_panel
+    wp.steps.value, wp.perturbation.value = 1, 0.0
+    seen = []
+    report = wp.task._on_progress
+    wp.task._on_progress = lambda f, m: (seen.append(m), report(f, m))
+    try:
+        assert wp.start_walk()
+        assert wp.task.wait(TIMEOUT)
+    finally:
+        wp.task._on_progress = report
+    assert any("step 1/1" in m for m in seen)
+    res = wp.result
+    assert res is not None and len(res.steps) == 1 and res.status == "ok", wp.info.content
+    assert "| 1 | hind |" in wp.table.content
+    assert abs(res.steps[0].step_length - res.steps[0].nominal_step_length) < 0.01
+    play = fresh.gui_play
+    play.source.value = "walk"
+    assert play.time.max == pytest.approx(round(wp.track.duration, 2))
+    play.time.value = 0.0
+    start = fresh.scene.pose.copy()
+    play.time.value = round(0.9 * wp.track.duration, 2)
+    moved = fresh.scene.pose
+    assert np.allclose(start, wp.track.points_at(0.0)) and not np.allclose(start, moved)
+    assert moved[-1, 0] > start[-1, 0] + 0.03  # the front foot has stepped forward
+    play.source.value = "gait"
+    assert play.time.max == pytest.approx(round(fresh.good.gait.period, 2))
+
+
+def test_walk_cancel_and_newer_run(fresh, monkeypatch):
+    """Cancel and supersede, with a stand-in simulation that runs until its controllers raise
+    (the controllers' design is the real one, cached from the previous test)."""
+    wp = fresh.walk_panel
+    entered = threading.Event()
+
+    def endless(plan, steps, **kw):
+        entered.set()
+        while True:  # the wrapped controllers raise once the run is cancelled or superseded
+            plan.controllers[0].torque(0.0, np.zeros(5), np.zeros(5))
+            threading.Event().wait(0.005)
+
+    kept = wp.result
+    monkeypatch.setattr(wp, "simulate", endless)
+    assert wp.start_walk()
+    assert entered.wait(TIMEOUT)
+    wp.task.cancel()  # what the Cancel button does
+    assert wp.task.wait(TIMEOUT)
+    assert "cancelled" in wp.info.content and wp.result is kept
+    entered.clear()
+    assert wp.start_walk()
+    assert entered.wait(TIMEOUT)
+    monkeypatch.setattr(wp, "simulate", lambda plan, steps, **kw: _fake_walk())
+    assert wp.start_walk()  # supersedes the endless run
+    assert wp.task.wait(TIMEOUT)
+    assert wp.result is not None and wp.result.status == "fake" and wp.track.duration == 1.0
+    assert "fake" in wp.table.content
+
+
+def _fake_walk():
+    from semiquad.walk import WalkResult
+
+    t = np.linspace(0.0, 1.0, 5)
+    P = np.zeros((5, 6, 2))
+    P[:, :, 0] = np.linspace(0, 0.3, 6)
+    return WalkResult((), t, np.zeros((5, 7)), np.zeros((5, 7)), P, np.array(["C1"] * 5), status="fake")

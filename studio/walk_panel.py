@@ -1,0 +1,180 @@
+"""The Walk tab (issue 8): walk the current gait on the full 7-DOF dynamics, play it, show each step.
+
+:func:`semiquad.walk.design_walk` (controllers for every segment, ~2-4 s; kept for the design it was
+made for) and :func:`semiquad.walk.simulate_walk` (~5 s per step) run on a background task. The
+library has no progress callback or cancellation point, so the plan's controllers are wrapped
+(:class:`_Watched`): the first torque call of each step's first segment reports "step i/N", and
+any call raises :class:`Cancelled` once the run is cancelled or superseded (a double support has no
+controller call: cancelling waits for it to end). The finished walk becomes the Play tab's
+"walk" source (the robot's world joint points resampled by time) and a per-step table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+from numpy.typing import NDArray
+
+from semiquad import walk
+from studio.background import BackgroundTask
+
+if TYPE_CHECKING:
+    from studio.app import Studio
+
+
+class Cancelled(Exception):
+    """The walk was cancelled or superseded."""
+
+
+@dataclass(frozen=True)
+class WalkTrack:
+    """A walk for playback: world joint points (k, n+1, 2) at increasing times t (k,) [s]."""
+
+    t: NDArray[np.float64]
+    points: NDArray[np.float64]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+
+    def points_at(self, t: float) -> NDArray[np.float64]:
+        """The points at time t [s] from the walk's start (linear between the uneven samples)."""
+        t = float(np.clip(t + self.t[0], self.t[0], self.t[-1]))
+        k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
+        span = self.t[k + 1] - self.t[k]
+        f = 0.0 if span <= 0 else (t - self.t[k]) / span
+        return (1 - f) * self.points[k] + f * self.points[k + 1]
+
+
+class _Watched:
+    """A segment controller that reports the step reached and raises Cancelled when asked."""
+
+    def __init__(self, inner: Any, on_call: Any):
+        self._inner, self._on_call = inner, on_call
+
+    def torque(self, *args: Any, **kw: Any) -> Any:
+        self._on_call()
+        return self._inner.torque(*args, **kw)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+
+def watched_plan(plan: walk.WalkPlan, steps: int, progress: Any, cancel: threading.Event) -> walk.WalkPlan:
+    """``plan`` with controllers that report progress per step and stop on ``cancel``."""
+    first = {s[0] for s in plan.steps}
+    state = {"last": None, "step": 0}
+
+    def hook(k: int) -> None:
+        if cancel.is_set():
+            raise Cancelled()
+        if k != state["last"]:
+            if k in first and state["last"] is not None:
+                state["step"] += 1
+            state["last"] = k
+            progress(0.1 + 0.9 * state["step"] / steps, f"step {state['step'] + 1}/{steps}")
+
+    ctrls = tuple(_Watched(c, lambda k=k: hook(k)) for k, c in enumerate(plan.controllers))
+    return dataclasses.replace(plan, controllers=ctrls)
+
+
+def steps_markdown(res: walk.WalkResult) -> str:
+    """The per-step numbers as a markdown table."""
+    head = ("| step | stance | single support [s] (nominal) | step length [cm] (nominal) | touchdown speed [mm/s] "
+            "| energy loss [mJ] | lift-off error [mrad] |\n|---|---|---|---|---|---|---|")
+    rows = [f"| {r['index'] + 1} | {r['stance']} | {r['single_support_time']:.3f} ({r['nominal_single_support_time']:.3f}) "
+            f"| {100 * r['step_length']:.2f} ({100 * r['nominal_step_length']:.2f}) | {1e3 * r['touchdown_speed']:.1f} "
+            f"| {1e3 * r['energy_loss']:.3f} | {1e3 * r['liftoff_error']:.2f} |" for r in res.table()]
+    return f"**{len(res.steps)} step(s)**, status: {res.status}\n\n{head}\n" + "\n".join(rows)
+
+
+class WalkPanel:
+    """The Walk tab's handles and logic (see the module docstring)."""
+
+    def __init__(self, studio: Studio, tab: Any):
+        self.studio = studio
+        self.result: walk.WalkResult | None = None
+        self.track: WalkTrack | None = None
+        self._plan: tuple[Any, walk.WalkPlan] | None = None  # (design, plan)
+        self.simulate = walk.simulate_walk  # tests may swap in a smaller simulation
+        self.design = walk.design_walk
+        gui = studio.server.gui
+        with tab:
+            gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
+                             "supports); about 5 s of computing per step. Play it in the Play tab (Show: walk).")
+            self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
+            self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad]", min=0.0, max=0.05,
+                                               step=0.001, initial_value=0.0)
+            self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
+            self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
+            self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
+            self.info = gui.add_markdown("no walk yet")
+            self.table = gui.add_markdown("")
+        self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
+                                   on_error=self._on_error)
+        self.start.on_click(lambda _e: self.start_walk())
+        self.stop.on_click(lambda _e: self.task.cancel())
+
+    def start_walk(self) -> bool:
+        good = self.studio.good
+        if good is None or self.studio.stale:
+            self.info.content = "walk refused: the current design has no computed gait"
+            return False
+        steps, eps = int(self.steps.value), float(self.perturbation.value)
+        robot = self.studio.robot
+        offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None
+        cached = self._plan
+
+        def job(progress, cancel):
+            if cached is not None and cached[0] == good.design:
+                plan = cached[1]
+            else:
+                progress(0.02, "designing the controllers")
+                plan = self.design(robot, good.gait)
+                self._plan = (good.design, plan)
+            if cancel.is_set():
+                return None
+            try:
+                return self.simulate(watched_plan(plan, steps, progress, cancel), steps, q_offset=offset)
+            except Cancelled:
+                return None
+
+        self.progress.value, self.progress.visible = 0.0, True
+        self.stop.disabled = False
+        self.info.content = f"walking {steps} step(s) ..."
+        self.task.start(job)
+        return True
+
+    def _on_progress(self, fraction: float, message: str) -> None:
+        self.progress.value = 100.0 * fraction
+        self.info.content = f"walking: {message} ..."
+
+    def _on_done(self, res: walk.WalkResult | None, cancelled: bool) -> None:
+        with self.studio.server.atomic():
+            self.progress.visible = False
+            self.stop.disabled = True
+            if res is None:
+                self.info.content = "walk cancelled" + ("; the last walk is kept" if self.result is not None else "")
+                return
+            if len(res.t) < 2:
+                raise walk.WalkError(f"the walk produced no motion ({res.status})")
+            self.result = res
+            self.track = WalkTrack(np.asarray(res.t, float), np.asarray(res.points, float))
+            self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
+                                 f"({res.status}); play it in the Play tab, Show: walk")
+            self.table.content = steps_markdown(res)
+        self.studio.walk_ready()
+
+    def _on_error(self, message: str) -> None:
+        self.progress.visible = False
+        self.stop.disabled = True
+        self.info.content = f"walk diagnosis: {message}"
+
+    def close(self) -> None:
+        self.task.close()
+

@@ -144,3 +144,23 @@ def test_second_tab_sees_the_same_state(page, fresh, shared):
     a = page.evaluate(FINGERPRINT, [u, 1])
     other.wait_for_function(f"([u, a]) => ({FINGERPRINT})([u, 1]) === a", arg=[u, a], timeout=60_000)
     other.close()
+
+
+def test_synthesis_and_walk_tabs_render_and_run(page, fresh):
+    """Sweep (run from the page: heat map image), Recording (upload from the page: fit table), Walk."""
+    page.get_by_role("tab", name="Sweep").click()
+    page.get_by_role("button", name="Run sweep").click()
+    wait_for(lambda: fresh.sweep_panel.run is not None and not fresh.sweep_panel.task.running, 120)
+    page.wait_for_function("() => document.body.innerText.includes('designs of C1 in')", timeout=60_000)
+    page.wait_for_function("() => [...document.querySelectorAll('img')].some(i => i.naturalWidth > 100)",
+                           timeout=60_000)
+    page.get_by_role("tab", name="Optimise").click()
+    page.get_by_role("button", name="Optimise").first.wait_for(timeout=60_000)
+    page.get_by_role("tab", name="Recording").click()
+    rec = Path(__file__).resolve().parents[2] / "assets" / "recordings" / "vhc_smooth.npz"
+    page.locator("input[type=file]").set_input_files(str(rec))
+    wait_for(lambda: fresh.recording_panel.fit is not None and not fresh.recording_panel.task.running, 120)
+    page.wait_for_function("() => document.body.innerText.includes('reduced q max')", timeout=60_000)
+    page.get_by_role("tab", name="Walk").click()
+    page.wait_for_function("() => document.body.innerText.includes('Walk the current gait')", timeout=60_000)
+    page.get_by_role("tab", name="Tune").click()

@@ -436,7 +436,6 @@ class ReducedMotion:
     dtheta: NDArray[np.float64] = field(repr=False)
     end: str
     events: dict[str, list[float]]  # event name -> times at which it fired
-    message: str = ""
 
 
 def integrate(

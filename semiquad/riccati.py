@@ -263,6 +263,26 @@ def _finish(system, method, t, P, Q, R, tic, hmult, periods, check_steps):
     return PeriodicRiccatiSolution(method, t, P, K, Q, R, mult, hmult, residual, periodicity, solve_time, periods, Ks)
 
 
+def _riccati_from_subspaces(t, Ws, mu, max_condition: float, check_every: int = 1) -> NDArray[np.float64]:
+    """P(t_k) = Y_k X_k^-1 from the stable subspaces [X_k; Y_k] (2m, m) at the grid times.
+
+    Raises NoStabilizingSolutionError where X is singular (checked every ``check_every`` steps)."""
+    m = Ws.shape[-1]
+    P = np.empty((len(t), m, m))
+    for k, W in enumerate(Ws):
+        X, Y = W[:m], W[m:]
+        if k % check_every == 0 or k == len(t) - 1:
+            cond = np.linalg.cond(X)
+            if not np.isfinite(cond) or cond > max_condition:
+                raise NoStabilizingSolutionError(
+                    f"no stabilising periodic solution: X(t) in P = Y X^-1 is singular at t = {t[k]:.4g} s "
+                    f"(condition {cond:.3g}): an unstable mode is uncontrollable or unobserved by Q",
+                    mu,
+                )
+        P[k] = np.linalg.solve(X.T, Y.T).T
+    return P
+
+
 # --- the one-shot generator method ------------------------------------------------------------------
 
 
@@ -313,21 +333,12 @@ def solve_one_shot(
             mu,
         )
     W = Z[:, :m]
-    P = np.empty((steps + 1, m, m))
-    worst = 0.0
+    Ws = np.empty((steps + 1, 2 * m, m))
     for k in range(steps + 1):
-        X, Y = W[:m], W[m:]
-        cond = np.linalg.cond(X) if k % 16 == 0 or k == steps else 1.0
-        worst = max(worst, cond)
-        if not np.isfinite(cond) or cond > max_condition:
-            raise NoStabilizingSolutionError(
-                f"no stabilising periodic solution: X(t) in P = Y X^-1 is singular at t = {t[k]:.4g} s "
-                f"(condition {cond:.3g}): an unstable mode is uncontrollable or unobserved by Q",
-                mu,
-            )
-        P[k] = np.linalg.solve(X.T, Y.T).T
+        Ws[k] = W
         if k < steps:
             W, _ = np.linalg.qr(E[k] @ W)
+    P = _riccati_from_subspaces(t, Ws, mu, max_condition, check_every=16)
     hmult = mu.astype(complex)
     return _finish(system, "one-shot", t, P, Q, R, tic, hmult, 1, steps)
 
@@ -382,17 +393,7 @@ def solve_orthogonal(
             "a multiplier is on or near the unit circle",
             np.array([], dtype=complex),
         )
-    P = np.empty((steps + 1, m, m))
-    for k in range(steps + 1):
-        X, Y = Ws[k][:m], Ws[k][m:]
-        cond = np.linalg.cond(X)
-        if not np.isfinite(cond) or cond > max_condition:
-            raise NoStabilizingSolutionError(
-                f"no stabilising periodic solution: X(t) in P = Y X^-1 is singular at t = {t[k]:.4g} s "
-                f"(condition {cond:.3g}): an unstable mode is uncontrollable or unobserved by Q",
-                np.array([], dtype=complex),
-            )
-        P[k] = np.linalg.solve(X.T, Y.T).T
+    P = _riccati_from_subspaces(t, Ws, np.array([], dtype=complex), max_condition)
     return _finish(system, "orthogonal iteration", t, P, Q, R, tic, np.array([], dtype=complex), period, steps)
 
 

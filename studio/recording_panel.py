@@ -60,7 +60,8 @@ class RecordingPanel:
                              "(thesis section 3) and compare the reduced dynamics with it (section 7.1).")
             self.order = gui.add_slider("polynomial order", min=2, max=12, step=1, initial_value=9)
             self.accel = gui.add_checkbox("fit the acceleration rows (eq. 34)", True)
-            self.upload = gui.add_upload_button("Upload recording (.csv, .npz)", icon=viser.Icon.UPLOAD)
+            self.upload = gui.add_upload_button("Upload recording (.csv, .npz)", icon=viser.Icon.UPLOAD,
+                                                mime_type=".csv,.npz")
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.info = gui.add_markdown("no recording yet")
             pd = plots.empty_plot(("t [s]", "q recorded", "q reduced"))

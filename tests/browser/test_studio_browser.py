@@ -106,7 +106,7 @@ def test_export_downloads_a_file_that_reimports(page, fresh):
     assert content == fresh.export_gait()
     fresh.reset()
     assert fresh.wait_idle(120) and fresh.state.design != design
-    page.locator("input[type=file]").set_input_files(path)
+    page.locator("input[type=file][accept=\"application/json\"]").set_input_files(path)
     page.wait_for_function("() => document.querySelector('#sq-status').innerText.includes('loaded')", timeout=60_000)
     wait_for(lambda: fresh.state.design == design)
     assert fresh.wait_idle(120)
@@ -117,7 +117,7 @@ def test_malformed_upload_shows_an_error(page, fresh, tmp_path):
     bad = tmp_path / "broken.json"
     bad.write_text('{"schema": "semiquad.gait", "schema_version": 1, "sets": [')
     page.get_by_role("tab", name="Files").click()
-    page.locator("input[type=file]").set_input_files(str(bad))
+    page.locator("input[type=file][accept=\"application/json\"]").set_input_files(str(bad))
     page.wait_for_function("() => document.querySelector('#sq-status').innerText.includes('upload refused')",
                            timeout=60_000)
     assert "not valid JSON" in page.locator("#sq-status").inner_text()
@@ -158,7 +158,7 @@ def test_synthesis_and_walk_tabs_render_and_run(page, fresh):
     page.get_by_role("button", name="Optimise").first.wait_for(timeout=60_000)
     page.get_by_role("tab", name="Recording").click()
     rec = Path(__file__).resolve().parents[2] / "assets" / "recordings" / "vhc_smooth.npz"
-    page.locator("input[type=file]").set_input_files(str(rec))
+    page.locator("input[type=file][accept=\".csv,.npz\"]").set_input_files(str(rec))
     wait_for(lambda: fresh.recording_panel.fit is not None and not fresh.recording_panel.task.running, 120)
     page.wait_for_function("() => document.body.innerText.includes('reduced q max')", timeout=60_000)
     page.get_by_role("tab", name="Walk").click()

@@ -145,8 +145,13 @@ class SweepPanel:
 
             t0 = time.perf_counter()
             progress(0.0, f"0/{len(D)} designs")
-            table = sweep.run_sweep(robot, names, D, base=base, executor=self._executor(), chunk=max(1, len(D) // 20),
-                                    mu=mu, progress=lambda d, n: progress(d / n, f"{d}/{n} designs"), cancel=cancel)
+            try:
+                table = sweep.run_sweep(robot, names, D, base=base, executor=self._executor(),
+                                        chunk=max(1, len(D) // 20), mu=mu, cancel=cancel,
+                                        progress=lambda d, n: progress(d / n, f"{d}/{n} designs"))
+            except cf.BrokenExecutor as e:
+                self._drop_pool()  # the next run starts fresh worker processes
+                raise sweep.SweepError(f"the sweep's worker processes died ({e}); run it again") from None
             return SweepRun(set_name, xp, yp, table, time.perf_counter() - t0)
 
         self.progress.value, self.progress.visible = 0.0, True
@@ -235,9 +240,12 @@ class SweepPanel:
         self.studio.load_design(d, f"loaded sweep cell {run.set_name}: {vals}")
         return True
 
-    def close(self) -> None:
-        self.task.close()
+    def _drop_pool(self) -> None:
         with self._pool_lock:
             if self._pool is not None:
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
+
+    def close(self) -> None:
+        self.task.close()
+        self._drop_pool()

@@ -245,3 +245,22 @@ def _fake_walk():
     P = np.zeros((5, 6, 2))
     P[:, :, 0] = np.linspace(0, 0.3, 6)
     return WalkResult((), t, np.zeros((5, 7)), np.zeros((5, 7)), P, np.array(["C1"] * 5), status="fake")
+
+
+def test_sweep_with_dead_worker_processes_is_diagnosed_and_recovers(fresh, monkeypatch):
+    import concurrent.futures as cf
+
+    sp = fresh.sweep_panel
+
+    class Broken:
+        def submit(self, *a, **k):
+            raise cf.process.BrokenProcessPool("a child process terminated abruptly")
+
+    monkeypatch.setattr(sp, "_executor", lambda: Broken())
+    sp.x.value, sp.y.value = "theta0", "thetap"
+    run_sweep(fresh, 3)
+    assert sp.task.wait(TIMEOUT)
+    assert "worker processes died" in sp.info.content and "Traceback" not in sp.info.content
+    monkeypatch.undo()
+    run_sweep(fresh, 3)
+    assert sp.task.wait(TIMEOUT) and "9/9 designs" in sp.info.content

@@ -3,8 +3,10 @@
 The grid of :func:`semiquad.sweep.grid` around the set being edited (its current values are the
 base; mu the design's) runs in the background through :func:`semiquad.sweep.run_sweep` on a
 process pool kept for the session (forkserver: the studio's threads are never forked). The slice
-is drawn as an image (:mod:`studio.heatmap`); viser's images take no clicks, so the cell is chosen
-with two index sliders, and "Load this cell" replaces the two values as one undoable edit.
+is drawn twice: as an image in the panel (:mod:`studio.heatmap`) and as clickable cells in the 3-D
+scene behind the robot (:mod:`studio.heatmap_scene`; viser's GUI images take no clicks). Clicking a
+scene cell loads its design; so does choosing a cell with the two index sliders and "Load this
+cell". Either replaces the two values as one undoable edit.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import viser
 from semiquad import sweep
 from semiquad.errors import SemiQuadError
 from studio import heatmap
+from studio.heatmap_scene import SceneHeatmap
 from studio.background import BackgroundTask
 from studio.design import Design, DesignError
 
@@ -90,6 +93,7 @@ class SweepPanel:
             self.cell_y = gui.add_slider("cell y index", min=0, max=1, step=1, initial_value=0, disabled=True)
             self.cell = gui.add_markdown("cell: -")
             self.load = gui.add_button("Load this cell's design", icon=viser.Icon.DOWNLOAD, disabled=True)
+        self.scene_map = SceneHeatmap(studio.server.scene, self.cell_clicked)
         self.task = BackgroundTask("sweep", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
         self.x.on_update(lambda _e: self._default_range(self.x, self.x_lo, self.x_hi))
@@ -212,8 +216,10 @@ class SweepPanel:
         xs, ys, Z, idx = self.slice()
         i = min(int(self.cell_x.value), len(xs) - 1)
         j = min(int(self.cell_y.value), len(ys) - 1)
-        _, lo, hi = heatmap.colors(Z)
+        rgb, lo, hi = heatmap.colors(Z)
         self.image.image = heatmap.render(Z, (i, j))
+        rgb[j, i] = heatmap.MARK_RGB
+        self.scene_map.show(rgb)
         r = int(idx[j, i])
         t = self.run.table
         err = t.errors[r] if r >= 0 else "no design"
@@ -221,6 +227,13 @@ class SweepPanel:
         self.cell.content = (f"cell ({i}, {j}): {self.run.x} = {xs[i]:.4f}, {self.run.y} = {ys[j]:.4f}; "
                              f"{self.value.value} = {v:.4g}" + (f" ({err})" if err else "")
                              + f"  \ncolour scale: {lo:.4g} (dark) to {hi:.4g} (yellow); grey = none")
+
+    def cell_clicked(self, col: int, row: int) -> None:
+        """A click on a scene cell: select it and load its design."""
+        if self.run is None:
+            return
+        self.cell_x.value, self.cell_y.value = col, row
+        self.load_cell()
 
     def load_cell(self) -> bool:
         """Load the chosen cell's two values into the design as one undoable edit."""

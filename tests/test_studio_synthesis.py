@@ -264,3 +264,26 @@ def test_sweep_with_dead_worker_processes_is_diagnosed_and_recovers(fresh, monke
     monkeypatch.undo()
     run_sweep(fresh, 3)
     assert sp.task.wait(TIMEOUT) and "9/9 designs" in sp.info.content
+
+
+def test_clicking_a_scene_cell_loads_its_design(fresh):
+    """The heat map in the scene: a click on instance k loads cell (k % a, k // a)."""
+    from types import SimpleNamespace
+
+    sp = fresh.sweep_panel
+    sp.set.value, sp.x.value, sp.y.value = "C1", "theta0", "thetap"
+    run_sweep(fresh, 3)
+    assert sp.task.wait(TIMEOUT)
+    assert sp.scene_map.shape == (3, 3)
+    colors = np.asarray(sp.scene_map.handle.batched_colors)
+    assert colors.shape == (9, 3)
+    xs, ys, _, idx = sp.slice()
+    before = fresh.state.design
+    sp.scene_map.click(SimpleNamespace(instance_index=1 * 3 + 2))  # row 1, column 2
+    assert (sp.cell_x.value, sp.cell_y.value) == (2, 1)
+    d = fresh.state.design
+    assert d.value("C1.theta0") == pytest.approx(xs[2]) and d.value("C1.thetap") == pytest.approx(ys[1])
+    sp.scene_map.click(SimpleNamespace(instance_index=None))  # a click that names no cell: ignored
+    assert fresh.state.design == d
+    fresh.undo()
+    assert fresh.state.design == before

@@ -1,0 +1,70 @@
+"""The sweep's heat map as clickable cells in the 3-D scene (viser's GUI images take no clicks).
+
+One batched mesh of flat squares stands upright behind the robot (the x-z plane, at depth y); its
+instances are the cells, row-major from the bottom row, coloured like :mod:`studio.heatmap`. A click
+on a cell reports its (column, row) to ``on_cell``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+_SQUARE = np.array([[-0.5, 0.0, -0.5], [0.5, 0.0, -0.5], [0.5, 0.0, 0.5], [-0.5, 0.0, 0.5]], dtype=np.float32)
+_FACES = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+
+
+class SceneHeatmap:
+    """Clickable cells of a value grid in the scene (see the module docstring).
+
+    Args:
+        scene: ``server.scene``.
+        on_cell: called with (column, row) of a clicked cell, on viser's thread pool.
+        origin: lower-left corner of the map [m]; width: its larger side [m].
+    """
+
+    def __init__(self, scene: Any, on_cell: Callable[[int, int], None], *, name: str = "/sweep_heatmap",
+                 origin: tuple[float, float, float] = (-0.35, 0.3, 0.35), width: float = 0.7):
+        self.scene = scene
+        self.on_cell = on_cell
+        self.name = name
+        self.origin = np.asarray(origin, dtype=float)
+        self.width = width
+        self.shape: tuple[int, int] | None = None
+        self.handle: Any = None
+
+    def show(self, rgb: NDArray[np.uint8]) -> None:
+        """Draw cells coloured ``rgb`` (b rows, a columns, 3), row 0 at the bottom."""
+        b, a = rgb.shape[:2]
+        colors = np.ascontiguousarray(rgb.reshape(b * a, 3), dtype=np.uint8)
+        if self.handle is not None and self.shape == (b, a):
+            self.handle.batched_colors = colors
+            return
+        s = self.width / max(a, b)
+        j, i = np.divmod(np.arange(b * a), a)
+        pos = self.origin + np.stack([(i + 0.5) * s, np.zeros_like(i, dtype=float), (j + 0.5) * s], axis=-1)
+        if self.handle is not None:
+            self.handle.remove()
+        self.handle = self.scene.add_batched_meshes_simple(
+            self.name, _SQUARE * (0.94 * s), _FACES,
+            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (b * a, 1)),
+            batched_positions=pos.astype(np.float32),
+            batched_colors=colors, side="double", lod="off",
+        )
+        self.handle.on_click(self.click)
+        self.shape = (b, a)
+
+    def click(self, event: Any) -> None:
+        """A click on an instance: report its cell (ignored when it names none)."""
+        k = getattr(event, "instance_index", None)
+        if k is None or self.shape is None or not 0 <= k < self.shape[0] * self.shape[1]:
+            return
+        row, col = divmod(int(k), self.shape[1])
+        self.on_cell(col, row)
+
+    def hide(self) -> None:
+        if self.handle is not None:
+            self.handle.remove()
+            self.handle, self.shape = None, None

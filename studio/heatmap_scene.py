@@ -26,7 +26,7 @@ class SceneHeatmap:
     """
 
     def __init__(self, scene: Any, on_cell: Callable[[int, int], None], *, name: str = "/sweep_heatmap",
-                 origin: tuple[float, float, float] = (-0.35, 0.3, 0.35), width: float = 0.7):
+                 origin: tuple[float, float, float] = (-0.95, 0.25, 0.02), width: float = 0.45):
         self.scene = scene
         self.on_cell = on_cell
         self.name = name

@@ -300,7 +300,7 @@ def half_swing(
         direction = 1 if ddth0 > 0 else -1
     Y0 = dtheta0**2
     # look for the turning point in a short window first (most swings are small), then the full one
-    for window in sorted({min(search, 0.1), min(search, 0.25), search}):
+    for window in sorted({min(search, 0.15), min(search, 0.3), search}):
         far = theta0 + direction * window
         if theta_switch is not None and 0 < (theta_switch - theta0) * direction < window:
             far = theta_switch

@@ -76,11 +76,12 @@ def check_result(result: GaitResult) -> None:
                 f"{abs(s.swing.theta_end - s.swing.theta0):.2e} rad from its end)")
 
 
-def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161) -> FastResult:
-    """The fast part of a recompute (raises SemiQuadError with a diagnosis)."""
+def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161, samples: int = 121) -> FastResult:
+    """The fast part of a recompute (raises SemiQuadError with a diagnosis); ``samples`` per segment
+    (the time quadrature keeps its accuracy; 121 points are more than the plots show)."""
     tic = time.perf_counter()
     gait = design.to_gait()
-    result = compute_gait(robot, gait)
+    result = compute_gait(robot, gait, samples=samples)
     check_result(result)
     lo, hi = theta_range(result)
     th = np.linspace(lo, hi, grid)

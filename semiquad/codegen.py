@@ -141,33 +141,49 @@ def render_module(kind: str, n: int) -> str:
     return "\n\n\n".join(parts) + "\n"
 
 
+def _write_module(kind: str, n: int, path: Path) -> None:
+    log.info("deriving the %s model for n = %d (cached at %s)", kind, n, path)
+    try:
+        source = render_module(kind, n)
+    except ValueError as e:
+        raise CodegenError(str(e)) from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(source)
+    os.replace(tmp, path)  # atomic: a concurrent reader sees the old file or the whole new one
+
+
+def _import(kind: str, n: int, path: Path) -> types.ModuleType:
+    spec = importlib.util.spec_from_file_location(f"semiquad._generated_{kind}_{n}", path)
+    if spec is None or spec.loader is None:  # pragma: no cover
+        raise CodegenError(f"cannot import generated model {path}")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    names = getattr(mod, "FUNCTIONS", ())
+    missing = [f for f in names for v in (f, f + "_1") if not callable(getattr(mod, v, None))]
+    if not names or missing:
+        raise CodegenError(f"generated model {path} is incomplete (missing {missing[:3] or 'FUNCTIONS'})")
+    return mod
+
+
 def load_model_module(kind: str, n: int) -> types.ModuleType:
-    """The compiled numeric module for a model kind and size, generating it if not cached."""
+    """The compiled numeric module for a model kind and size, generating it if not cached.
+
+    A cached file that fails to import (truncated or edited by hand) is regenerated once.
+    """
     key = (kind, n)
     with _lock:
         if key in _loaded:
             return _loaded[key]
-        digest = _source_hash(kind, n)
-        path = cache_dir() / f"{kind}_n{n}_{digest}.py"
+        path = cache_dir() / f"{kind}_n{n}_{_source_hash(kind, n)}.py"
         if not path.exists():
-            log.info("deriving the %s model for n = %d (cached at %s)", kind, n, path)
-            try:
-                source = render_module(kind, n)
-            except ValueError as e:
-                raise CodegenError(str(e)) from None
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(source)
-            os.replace(tmp, path)
-        spec = importlib.util.spec_from_file_location(f"semiquad._generated_{kind}_{n}", path)
-        if spec is None or spec.loader is None:  # pragma: no cover
-            raise CodegenError(f"cannot import generated model {path}")
-        mod = importlib.util.module_from_spec(spec)
+            _write_module(kind, n, path)
         try:
-            spec.loader.exec_module(mod)
-        except Exception as e:  # a corrupt cache file: regenerate once
-            path.unlink(missing_ok=True)
-            raise CodegenError(f"generated model {path} failed to load ({e}); it was removed, retry") from e
+            mod = _import(kind, n, path)
+        except Exception as e:  # a corrupt cache file (SyntaxError, NameError, ...): regenerate once
+            log.warning("cached model %s failed to load (%s); regenerating it", path, e)
+            _write_module(kind, n, path)
+            mod = _import(kind, n, path)
         _loaded[key] = mod
         return mod

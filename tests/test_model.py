@@ -198,3 +198,18 @@ def test_closed_form_velocity_term_equals_christoffel(any_robot, rng):
         rtol=1e-12, atol=1e-11,
     )
     np.testing.assert_allclose(any_robot.coriolis_times_dq(q[0], dq[0]), any_robot.coriolis_times_dq(q, dq)[0], rtol=1e-13, atol=1e-13)
+
+
+def test_corrupt_cache_file_is_regenerated(tmp_path, monkeypatch):
+    """A truncated cached module is rebuilt on load, giving the same numbers."""
+    from semiquad import codegen
+
+    monkeypatch.setenv("SEMIQUAD_CACHE", str(tmp_path))
+    monkeypatch.setattr(codegen, "_loaded", {})
+    first = codegen.load_model_module("pinned", 2)
+    (cached,) = tmp_path.glob("pinned_n2_*.py")
+    cached.write_text(cached.read_text()[:500])  # cut in the middle of a function
+    monkeypatch.setattr(codegen, "_loaded", {})
+    again = codegen.load_model_module("pinned", 2)
+    p = np.linspace(0.1, 1.0, again.NPARAMS)
+    np.testing.assert_array_equal(again.mass_matrix([0.3, 0.4], p), first.mass_matrix([0.3, 0.4], p))

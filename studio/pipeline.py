@@ -76,9 +76,9 @@ def check_result(result: GaitResult) -> None:
                 f"{abs(s.swing.theta_end - s.swing.theta0):.2e} rad from its end)")
 
 
-def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161, samples: int = 121) -> FastResult:
+def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161, samples: int = 81) -> FastResult:
     """The fast part of a recompute (raises SemiQuadError with a diagnosis); ``samples`` per segment
-    (the time quadrature keeps its accuracy; 121 points are more than the plots show)."""
+    (the time quadrature keeps its accuracy; 81 points are more than the plots show)."""
     tic = time.perf_counter()
     gait = design.to_gait()
     result = compute_gait(robot, gait, samples=samples)

@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from studio.headless import ARGS, CHROMIUM
+
 EDITS = 30
 BROWSER_EDITS = 10
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
 def _studio():
@@ -117,7 +116,7 @@ def run() -> list[dict]:
              "unit": "ms", "baseline": "edit -> fast plots (median)", "baseline_value": 1e3 * statistics.median(fast),
              "ratio": statistics.median(full) / statistics.median(fast)},
         ]
-        if Path(CHROMIUM).exists():
+        if CHROMIUM.exists():
             br = in_browser(s)
             rows.append({"name": "browser slider change -> plot redrawn (median)", "value": 1e3 * statistics.median(br),
                          "unit": "ms", "baseline": "in-process edit -> plot data (median)",

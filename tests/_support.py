@@ -7,6 +7,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+RECORDINGS = ROOT / "assets" / "recordings"
+PD = RECORDINGS / "pd_step_7dof.csv"  # PD-tracked step, 7-DOF columns
+SMOOTH = RECORDINGS / "vhc_smooth.npz"  # motion exactly on known constraints
 
 
 def chain_dict(n: int, seed: int = 1) -> dict:

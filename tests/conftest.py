@@ -8,7 +8,7 @@ import pytest
 import semiquad as sq
 from semiquad.params import params_from_dict
 
-from _support import chain_dict
+from _support import RECORDINGS, chain_dict
 
 
 @pytest.fixture(scope="session")
@@ -26,3 +26,9 @@ def any_robot(request, semiquad_robot) -> sq.Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def rec_robot() -> sq.Robot:
+    """The robot the shipped recordings were made with (a snapshot next to them)."""
+    return sq.Robot.load(RECORDINGS / "robot.toml")

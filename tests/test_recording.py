@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -18,17 +16,7 @@ from semiquad.recording import (
     save_recording,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
-PD = ROOT / "assets" / "recordings" / "pd_step_7dof.csv"
-SMOOTH = ROOT / "assets" / "recordings" / "vhc_smooth.npz"
-
-
-@pytest.fixture(scope="module")
-def rec_robot():
-    """The robot the shipped recordings were made with (a snapshot next to them)."""
-    import semiquad as sq
-
-    return sq.Robot.load(ROOT / "assets" / "recordings" / "robot.toml")
+from _support import PD, SMOOTH
 
 
 def test_shipped_files_are_small():

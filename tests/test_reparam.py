@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-import semiquad as sq
 from semiquad.gait import compute_gait
 from semiquad.gaitfile import GaitDocument, dumps_gait, loads_gait
 from semiquad.recording import load_recording
@@ -22,14 +19,7 @@ from semiquad.reparam import (
     split_at_rest,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
-PD = ROOT / "assets" / "recordings" / "pd_step_7dof.csv"
-SMOOTH = ROOT / "assets" / "recordings" / "vhc_smooth.npz"
-
-
-@pytest.fixture(scope="module")
-def rec_robot():
-    return sq.Robot.load(ROOT / "assets" / "recordings" / "robot.toml")
+from _support import PD, SMOOTH
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,7 @@ from pathlib import Path
 import pytest
 from studio_page import open_studio
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+from studio.headless import ARGS, CHROMIUM
 
 
 def pytest_collection_modifyitems(config, items):

@@ -95,8 +95,9 @@ class FloatingModel:
         k = 2 * len(feet)
         J = self._call("joint_jacobians", X)
         Jd = self._call("joint_jacobian_dot_dq", X, dX)
-        A = np.concatenate([np.broadcast_to(J[..., f, :, :], batch + (2, 7)) for f in feet], axis=-2) if feet else np.zeros(batch + (0, 7))
-        Ad = np.concatenate([np.broadcast_to(Jd[..., f, :], batch + (2,)) for f in feet], axis=-1) if feet else np.zeros(batch + (0,))
+        # the active feet's contact Jacobians stacked, (..., 2 k, 7), and their velocity products
+        A = np.broadcast_to(J[..., list(feet), :, :], batch + (len(feet), 2, 7)).reshape(batch + (k, 7))
+        Ad = np.broadcast_to(Jd[..., list(feet), :], batch + (len(feet), 2)).reshape(batch + (k,))
         K = np.zeros(batch + (7 + k, 7 + k))
         K[..., :7, :7] = M
         K[..., :7, 7:] = np.swapaxes(A, -1, -2)

@@ -147,7 +147,7 @@ def _point_specs(prefix: str, what: str, pts, q, dq) -> list[FunctionSpec]:
     ]
 
 
-def _dynamics_specs(K, V, q, dq, ndof) -> tuple[list[FunctionSpec], sp.Matrix]:
+def _dynamics_specs(K, V, q, dq, ndof) -> list[FunctionSpec]:
     M = sp.hessian(K, dq)
     C = _christoffel(M, q, dq)
     G = sp.Matrix([V]).jacobian(q).T
@@ -178,7 +178,7 @@ def _dynamics_specs(K, V, q, dq, ndof) -> tuple[list[FunctionSpec], sp.Matrix]:
             True,
         ),
     ]
-    return specs, M
+    return specs
 
 
 def _w(l, c, k, i):
@@ -210,7 +210,7 @@ def derive_pinned(n: int) -> list[FunctionSpec]:
         K += sp.Rational(1, 2) * r[k - 1] * dq[k] ** 2
     V = sum(m[k] * g * coms[k][1] for k in range(n))
 
-    specs, _ = _dynamics_specs(K, V, q, dq, n)
+    specs = _dynamics_specs(K, V, q, dq, n)
     # The velocity term C dq in closed form (equal to the Christoffel form, eq. 6, and much shorter):
     # with W_ij = sum_k m_k w^k_i w^k_j, the absolute-angle equations carry
     # h^a_i = sum_j W_ij sin(a_i - a_j) da_j^2, and h^q = T' h^a for a = T q (eq. 25; the rotor term
@@ -260,7 +260,7 @@ def derive_floating() -> list[FunctionSpec]:
     for k in range(4):
         K += sp.Rational(1, 2) * r[k] * dqh[k] ** 2
     V = sum(m[k] * g * comsf[k][1] for k in range(n))
-    specs, _ = _dynamics_specs(K, V, X, dX, 7)
+    specs = _dynamics_specs(K, V, X, dX, 7)
     specs += _point_specs("joint", "joint points, hind foot P_0 .. front foot P_5", Pf, X, dX)
     specs += _point_specs("link_com", "link centres of mass", comsf, X, dX)
     return specs

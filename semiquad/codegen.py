@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import itertools
 import logging
 import os
 import tempfile
@@ -108,12 +109,8 @@ def _render_function(spec, params, state_syms, printer, scalar_printer) -> str:
 
 
 def _indices(shape):
-    if not shape:
-        yield ()
-        return
-    import itertools
-
-    yield from itertools.product(*(range(s) for s in shape))
+    """Index tuples of an output shape in C order (one empty tuple for a scalar)."""
+    return itertools.product(*(range(s) for s in shape))
 
 
 def render_module(kind: str, n: int) -> str:

@@ -402,7 +402,7 @@ def _pose_from_stance(
 
 
 def holdable_start(
-    plan: WalkPlan, step: int, feet: NDArray[np.float64], *, weight: float = 1e3
+    plan: WalkPlan, step: int, feet: NDArray[np.float64], *, weight: float = 1e3, hold: bool = True
 ) -> NDArray[np.float64]:
     """The double support's goal: gait step ``step``'s start pose on the held feet (4,), moved so that it
     can be held at rest with both normal forces >= ``plan.f_min`` [N].
@@ -411,6 +411,9 @@ def holdable_start(
     or the hind foot would have to pull), so the goal is changed in the next step's transverse
     coordinates (theta, y) (eq. 39), minimizing weight * dtheta^2 + |dy|^2 subject to the other foot on
     its place and the centre of mass at the nearest holdable x (weighted minimum-norm Gauss-Newton).
+    With ``hold=False`` the centre of mass is left free: the step's start pose nearest to the gait's
+    with both feet where they are (the ideal reconfiguration of the hybrid gait's step-to-step jump,
+    :mod:`semiquad.hybrid_gait`); it is the gait's own start pose when the feet are the gait's.
     """
     stance = plan.stances[step]
     cs = plan.gait.segments[plan.steps[step][0]].constraints
@@ -438,7 +441,8 @@ def holdable_start(
 
     def r(p):
         X = pose(p)
-        return np.concatenate([m.joint_positions(X)[io] - other, [com_x(m, robot, X) - target]])
+        foot_error = m.joint_positions(X)[io] - other
+        return np.concatenate([foot_error, [com_x(m, robot, X) - target]]) if hold else foot_error
 
     Winv = np.diag([1.0 / weight, 1.0, 1.0, 1.0, 1.0])
     for _ in range(50):

@@ -16,7 +16,7 @@ Jump maps of the transverse coordinates, x_perp^+ = c + F x_perp^- to first orde
 
       F = [[dY_b/dY_a, 0, 0], [(phi_a' - phi_b') / (-dY_a), 1, 0], [0, 0, 1]]   at theta_s,
 
-  and c = [0, phi_a(theta_s) - phi_b(theta_s), 0] (the lines meet to within a few mrad, thesis
+  and c = [-Y_b*(theta_s), phi_a(theta_s) - phi_b(theta_s), 0] (the lines meet to within a few mrad, thesis
   errata); :func:`switch_jump`.
 * step to step (touchdown at the last segment's turning point, the thesis's "motion stops" model,
   then the double support as an ideal reconfiguration): the velocities are lost and the next step
@@ -92,6 +92,7 @@ def switch_jump(orbit_a: Orbit, orbit_b: Orbit, theta_s: float) -> tuple[NDArray
     F[0, 0] = dYb / dYa
     F[1 : 1 + m, 0] = dphi / (-dYa)
     c = np.zeros(2 * n - 1)
+    c[0] = -float(orbit_b.Y(theta_s))  # zero when b's rest point is a's turning point
     c[1 : 1 + m] = orbit_a.cs.q(theta_s)[1:] - orbit_b.cs.q(theta_s)[1:]
     return F, c
 

@@ -36,7 +36,7 @@ Units: t [s], lengths [m], angles [rad], forces [N], impulses [N s].
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -130,6 +130,7 @@ class WalkPlan:
     ds_settle: float = 0.4
     held_liftoff: bool = True
     ds_margin: float = 0.15
+    hybrid: object | None = field(default=None, repr=False)  # HybridGaitController (controller='hybrid')
 
 
 def design_walk(
@@ -141,14 +142,22 @@ def design_walk(
     w_I: float = 1e5,
     w_y: float = 1e3,
     w_dy: float = 10.0,
+    controller: Literal["hybrid", "segments"] = "hybrid",
 ) -> WalkPlan:
     """Controllers for every segment of the gait (default: the thesis's balanced gait).
+
+    controller: 'hybrid' (default): one controller for the whole gait cycle from the hybrid
+    transverse linearization (:func:`semiquad.hybrid_gait.design_hybrid_controller`: the switching
+    surfaces as jump maps, the periodic Riccati problem with jump conditions); 'segments': each
+    segment's own rocking-orbit controller (periodic Riccati over its full orbit, section 5.2).
 
     w_I, w_y, w_dy: the Riccati weights on I, y, dy (:func:`semiquad.riccati.transverse_weights`);
     ten times the defaults of the rocking-orbit controller on I and y: each segment is only half an
     orbit, and the double support hands over a start some 0.1-0.2 rad off the gait's (its poses
     cannot be held at rest, :func:`holdable_start`), which the half swing must absorb.
     """
+    if controller not in ("hybrid", "segments"):
+        raise WalkError(f"controller: expected 'hybrid' or 'segments', found {controller!r}")
     robot = robot or Robot.load()
     gait = gait or compute_gait(robot, thesis_balanced_gait(), samples=101)
     for s in gait.segments:
@@ -179,7 +188,7 @@ def design_walk(
         P = gait._points(i, gait.segments[i].profile.q[0], 0.0)
         goals.append(P - P[0 if stance == "hind" else 5])
         i = j + 1
-    return WalkPlan(
+    plan = WalkPlan(
         gait,
         FloatingModel(robot.params),
         robot,
@@ -192,6 +201,12 @@ def design_walk(
         impact_model,
         tuple(methods),
     )
+    if controller == "segments":
+        return plan
+    from semiquad.hybrid_gait import design_hybrid_controller  # it builds on this plan's orbits
+
+    hyb = design_hybrid_controller(plan, w_I=w_I, w_y=w_y, w_dy=w_dy)
+    return replace(plan, controllers=hyb.controllers, riccati_methods=("hybrid",) * len(ctrls), hybrid=hyb)
 
 
 class StepRecord(NamedTuple):

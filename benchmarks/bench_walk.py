@@ -1,4 +1,8 @@
-"""Benchmark of the walk (issue 8): one gait step on the 7-DOF model.
+"""Benchmark of the walk (issue 8): the controller's design and one gait step on the 7-DOF model.
+
+The hybrid controller's design (the per-segment orbits and linearizations, the step jumps by finite
+differences of the ideal reset, the sweeps of eq. (64) with jump conditions) is timed against the
+per-segment design in the same run.
 
 The step (C1, C2 under the transverse controllers, the impact, the double support to lift-off) is
 timed against the same run's double support alone, so the ratio is what the single support and the
@@ -20,7 +24,12 @@ from semiquad.walk import design_walk, holdable_start, simulate_walk
 
 
 def run() -> list[dict]:
-    plan = design_walk()
+    t0 = time.perf_counter()
+    design_walk(controller="segments")
+    t_segments = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan = design_walk()  # the hybrid controller of the whole cycle
+    t_hybrid = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = simulate_walk(plan, 1)
     t_step = time.perf_counter() - t0
@@ -42,6 +51,15 @@ def run() -> list[dict]:
     )
     t_ds = time.perf_counter() - t0
     return [
+        {
+            "name": "walk: design of the hybrid controller (switch and step jumps, Riccati with jump conditions)",
+            "value": t_hybrid,
+            "unit": "s",
+            "baseline": "one periodic Riccati controller per segment",
+            "baseline_value": t_segments,
+            "ratio": t_hybrid / t_segments,
+            "target": 4.0,
+        },
         {
             "name": "walk: one step (single support, impact, double support)",
             "value": t_step,

@@ -59,7 +59,7 @@ def _extensions():
     import importlib.util
 
     regs = []
-    for modname in ("semiquad.figures", "semiquad.identify", "semiquad.synthesis_cli"):
+    for modname in ("semiquad.figures", "semiquad.identify", "semiquad.synthesis_cli", "semiquad.walk_cli"):
         if importlib.util.find_spec(modname) is None:
             continue
         mod = importlib.import_module(modname)

@@ -4,9 +4,12 @@ One step of the gait (:mod:`semiquad.gait`) is a run of single-support segments 
 then touchdown, the impact and the double support:
 
 * single support: the 7-DOF model with the stance foot held (``FloatingModel.solve(contact='hind' or
-  'front')``, eq. 23/24) under each segment's transverse controller (:func:`semiquad.closed_loop.
-  design_controller`: v = -K x_perp, u = N^-1 (v - R), eqs. 48, 61, 73, projection schedule), fed with
-  the pinned coordinates of eq. (29) from the stance foot. With the front foot as stance the chain
+  'front')``, eq. 23/24) under the segment's transverse controller (v = -K x_perp, u = N^-1 (v - R),
+  eqs. 48, 61, 73, projection schedule), fed with the pinned coordinates of eq. (29) from the stance
+  foot. By default the gains come from one controller of the whole gait cycle
+  (:mod:`semiquad.hybrid_gait`: the switching surfaces as jump maps of x_perp, the periodic Riccati
+  problem with jump conditions); ``controller='segments'`` gives each segment the periodic gain of
+  its own rocking orbit (section 5.2). With the front foot as stance the chain
   is renumbered from it (:func:`semiquad.symmetry.reversed_coordinates`, q'_1 = a_n + pi,
   q'_j = -q_{n+2-j}) and the torques map back as u_k = -u'_{n-k} (the same joints, opposite sense);
 * switching surfaces (moving Poincare sections, section 5): each segment is the first half of its
@@ -27,7 +30,8 @@ step-to-step map (touchdown to the touchdown two steps later, one gait cycle) an
 What the double support does to the hybrid problem: it tracks its reference to ~1e-4 rad before it
 hands over, so the step-to-step map is a near-deadbeat reset (:func:`return_map_multipliers`: all ten
 multipliers |mu| <= 1e-6 on the thesis gait) and a perturbation only changes the step it happens in
-(``tests/test_walk.py``). The closed-loop cycle is not the thesis gait: every step starts from
+(``tests/test_walk.py``). The hybrid linearization sees the same: its step jump (the ideal
+reconfiguration) has rank one, through the step length. The closed-loop cycle is not the thesis gait: every step starts from
 :func:`holdable_start` (some 0.1-0.2 rad off in y), so the single supports take ~2.71-2.72 s instead
 of 2.39 s and the step is 0.0762 m instead of 0.0765 m.
 
@@ -37,7 +41,7 @@ Units: t [s], lengths [m], angles [rad], forces [N], impulses [N s].
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal, NamedTuple
+from typing import Callable, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -482,8 +486,14 @@ def _run(
     sample_dt: float,
     t0: float = 0.0,
     final_ds: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ):
-    """Walk from a single-support start ('single') or a pre-impact touchdown state ('touchdown')."""
+    """Walk from a single-support start ('single') or a pre-impact touchdown state ('touchdown').
+
+    ``progress(i, n_steps)`` is called as step i starts; ``should_stop()`` is asked before each step
+    and each double support: True ends the walk there with status 'cancelled' (the steps so far kept).
+    """
     m = plan.model
     ns = len(plan.steps)
     rec_t, rec_X, rec_dX, rec_phase = [], [], [], []
@@ -493,6 +503,11 @@ def _run(
     t = t0
     X, dX = np.array(X, float), np.array(dX, float)
     for n in range(n_steps):
+        if should_stop is not None and should_stop():
+            status = "cancelled"
+            break
+        if progress is not None:
+            progress(n, n_steps)
         gs = (first_step + n) % ns
         stance = plan.stances[gs]
         sw = _swing_point(stance)
@@ -537,6 +552,9 @@ def _run(
         v_td = float(np.linalg.norm(J[sw] @ dX))
         tds.append(np.concatenate([X, dX]))
         if not final_ds and n == n_steps - 1:
+            break
+        if should_stop is not None and should_stop():
+            status = "cancelled"
             break
         feet = np.concatenate([P[0], P[5]])
         feet[1] = feet[3] = 0.0
@@ -617,6 +635,8 @@ def simulate_walk(
     q_offset: npt.ArrayLike | None = None,
     dq_offset: npt.ArrayLike | None = None,
     sample_dt: float = 0.02,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> WalkResult:
     """Walk ``steps`` steps from the gait's first pose (hind foot at the origin) plus offsets.
 
@@ -624,6 +644,9 @@ def simulate_walk(
         q_offset, dq_offset: offsets (5,) of the pinned start state (eq. 29 coordinates) [rad, rad/s].
         sample_dt: spacing of the single-support samples in the time series [s] (double support is
             sampled at its control period, 4 ms).
+        progress: called with (step index, steps) as each step starts.
+        should_stop: asked before each step and each double support; True stops the walk with
+            status 'cancelled', keeping the completed steps.
     """
     seg = plan.gait.segments[0]
     qo = np.zeros(5) if q_offset is None else np.asarray(q_offset, float)
@@ -634,7 +657,10 @@ def simulate_walk(
         )
     q, dq = seg.profile.q[0] + qo, seg.profile.dq[0] + dqo
     X, dX = floating_from_pinned(plan.robot, q, dq)
-    return _run(plan, X, dX, n_steps=steps, first_step=0, start="single", sample_dt=sample_dt)[0]
+    return _run(
+        plan, X, dX, n_steps=steps, first_step=0, start="single", sample_dt=sample_dt,
+        progress=progress, should_stop=should_stop,
+    )[0]
 
 
 def return_map(

@@ -262,3 +262,18 @@ def recording_vs_reduced(t: NDArray[np.float64], q: NDArray[np.float64],
                                      for j in range(n)]
     series += [{"label": f"q{j + 1} reduced", "stroke": _color(j), "width": 1, "dash": [5, 4]} for j in range(n)]
     return PlotData(tuple(data), tuple(series), X_LINEAR)
+
+
+def walk_steps(steps: list[dict]) -> PlotData:
+    """Per step of a walk: step length [cm] and single-support time [s], each with its nominal value
+    from the gait (dashed), against the step number."""
+    k = np.arange(1, len(steps) + 1, dtype=float)
+    col = lambda key, f=1.0: np.array([f * r[key] for r in steps], float)  # noqa: E731
+    data = (k, col("step_length", 100.0), col("nominal_step_length", 100.0), col("single_support_time"),
+            col("nominal_single_support_time"))
+    series = ({"label": "step"},
+              {"label": "step length [cm]", "stroke": PALETTE[0], "width": 2, "points": {"show": True}},
+              {"label": "nominal [cm]", "stroke": PALETTE[0], "width": 1, "dash": [5, 4]},
+              {"label": "single support [s]", "stroke": PALETTE[1], "width": 2, "points": {"show": True}},
+              {"label": "nominal [s]", "stroke": PALETTE[1], "width": 1, "dash": [5, 4]})
+    return PlotData(data, series, X_LINEAR)

@@ -1,12 +1,14 @@
 """The Walk tab (issue 8): walk the current gait on the full 7-DOF dynamics, play it, show each step.
 
-:func:`semiquad.walk.design_walk` (controllers for every segment, ~2-4 s; kept for the design it was
-made for) and :func:`semiquad.walk.simulate_walk` (~5 s per step) run on a background task. The
-library has no progress callback or cancellation point, so the plan's controllers are wrapped
-(:class:`_Watched`): the first torque call of each step's first segment reports "step i/N", and
-any call raises :class:`Cancelled` once the run is cancelled or superseded (a double support has no
-controller call: cancelling waits for it to end). The finished walk becomes the Play tab's
-"walk" source (the robot's world joint points resampled by time) and a per-step table.
+:func:`semiquad.walk.design_walk` (the hybrid controller of the whole cycle by default, or one per
+segment, ~2-4 s; kept for the design and controller it was made for) and
+:func:`semiquad.walk.simulate_walk` (~5 s per step) run on a background task. The library stops
+between phases when asked (``should_stop``); to report each step and to stop within a step, the
+plan's controllers are wrapped (:class:`_Watched`): the first torque call of each step's first
+segment reports "step i/N", and any call raises :class:`Cancelled` once the run is cancelled or
+superseded (a double support has no controller call: cancelling waits for it to end). The
+finished walk becomes the Play tab's "walk" source (the robot's world joint points resampled by
+time), a per-step table and chart, and a line on the controller (the hybrid cycle's multipliers).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import viser
 from numpy.typing import NDArray
 
 from semiquad import walk
+from studio import plots
 from studio.background import BackgroundTask
 
 if TYPE_CHECKING:
@@ -93,6 +96,22 @@ def steps_markdown(res: walk.WalkResult) -> str:
     return f"**{len(res.steps)} step(s)**, status: {res.status}\n\n{head}\n" + "\n".join(rows)
 
 
+CONTROLLERS = ("hybrid (whole cycle)", "per segment")
+CONTROLLER_KINDS = {"hybrid (whole cycle)": "hybrid", "per segment": "segments"}
+
+
+def controller_summary(plan: walk.WalkPlan) -> str:
+    """One markdown line on the plan's controller: the hybrid cycle's multipliers, or per segment."""
+    hyb = plan.hybrid
+    if hyb is None:
+        return "controller: one periodic Riccati gain per segment (each over its full rocking orbit)"
+    sol = hyb.solution
+    mu = ", ".join(f"{abs(z):.2g}" for z in sol.multipliers[:2])
+    return (f"controller: one for the whole cycle (hybrid transverse linearization, jumps: "
+            f"{', '.join(hyb.kinds)}); cycle multipliers |mu| {mu}; Riccati residual "
+            f"{max(sol.residuals):.1g}, {sol.sweeps} sweeps")
+
+
 class WalkPanel:
     """The Walk tab's handles and logic (see the module docstring)."""
 
@@ -110,11 +129,15 @@ class WalkPanel:
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad]", min=0.0, max=0.05,
                                                step=0.001, initial_value=0.0)
+            self.controller = gui.add_dropdown("controller", options=CONTROLLERS, initial_value=CONTROLLERS[0])
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.info = gui.add_markdown("no walk yet")
             self.table = gui.add_markdown("")
+            pd = plots.empty_plot(("step", "step length [cm]", "single support [s]"))
+            self.chart = gui.add_uplot(pd.data, pd.series, title="per step (dashed: the gait's nominal)",
+                                       aspect=1.6, scales=plots.X_LINEAR)
         self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
         self.start.on_click(lambda _e: self.start_walk())
@@ -126,23 +149,27 @@ class WalkPanel:
             self.info.content = "walk refused: the current design has no computed gait"
             return False
         steps, eps = int(self.steps.value), float(self.perturbation.value)
+        kind = CONTROLLER_KINDS[self.controller.value]
         robot = self.studio.robot
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None
         cached = self._plan
+        key = (good.design, kind)
 
         def job(progress, cancel):
-            if cached is not None and cached[0] == good.design:
+            if cached is not None and cached[0] == key:
                 plan = cached[1]
             else:
-                progress(0.02, "designing the controllers")
-                plan = self.design(robot, good.gait)
-                self._plan = (good.design, plan)
+                progress(0.02, f"designing the {self.controller.value} controller")
+                plan = self.design(robot, good.gait, controller=kind)
+                self._plan = (key, plan)
             if cancel.is_set():
                 return None
             try:
-                return self.simulate(watched_plan(plan, steps, progress, cancel), steps, q_offset=offset)
+                res = self.simulate(watched_plan(plan, steps, progress, cancel), steps, q_offset=offset,
+                                    should_stop=cancel.is_set)
             except Cancelled:
                 return None
+            return None if res.status == "cancelled" else (res, plan)
 
         self.progress.value, self.progress.visible = 0.0, True
         self.stop.disabled = False
@@ -154,20 +181,24 @@ class WalkPanel:
         self.progress.value = 100.0 * fraction
         self.info.content = f"walking: {message} ..."
 
-    def _on_done(self, res: walk.WalkResult | None, cancelled: bool) -> None:
+    def _on_done(self, out: tuple[walk.WalkResult, walk.WalkPlan] | None, cancelled: bool) -> None:
         with self.studio.server.atomic():
             self.progress.visible = False
             self.stop.disabled = True
-            if res is None:
+            if out is None:
                 self.info.content = "walk cancelled" + ("; the last walk is kept" if self.result is not None else "")
                 return
+            res, plan = out
             if len(res.t) < 2:
                 raise walk.WalkError(f"the walk produced no motion ({res.status})")
             self.result = res
             self.track = WalkTrack(np.asarray(res.t, float), np.asarray(res.points, float))
             self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
-                                 f"({res.status}); play it in the Play tab, Show: walk")
+                                 f"({res.status}); play it in the Play tab, Show: walk\n\n{controller_summary(plan)}")
             self.table.content = steps_markdown(res)
+            if res.steps:
+                pd = plots.walk_steps(res.table())
+                self.chart.series, self.chart.data = pd.series, pd.data
         self.studio.walk_ready()
 
     def _on_error(self, message: str) -> None:

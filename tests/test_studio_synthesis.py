@@ -196,6 +196,10 @@ def test_walk_of_one_step_plays_in_the_scene_with_the_step_table(fresh):
     assert res is not None and len(res.steps) == 1 and res.status == "ok", wp.info.content
     assert "| 1 | hind |" in wp.table.content
     assert abs(res.steps[0].step_length - res.steps[0].nominal_step_length) < 0.01
+    # the default controller is the hybrid one of the whole cycle, and the page says so
+    assert wp.controller.value == "hybrid (whole cycle)" and "cycle multipliers" in wp.info.content
+    k, length = wp.chart.data[0], wp.chart.data[1]
+    assert list(k) == [1.0] and length[0] == pytest.approx(100 * res.steps[0].step_length)
     play = fresh.gui_play
     play.source.value = "walk"
     assert play.time.max == pytest.approx(round(wp.track.duration, 2))

@@ -25,6 +25,9 @@ Units: theta [rad], dtheta [rad/s], t [s].
 
 from __future__ import annotations
 
+import bisect
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +38,25 @@ from scipy.interpolate import CubicHermiteSpline
 from semiquad.constraints import ConstraintSet
 from semiquad.reduced import PhaseIntegrals, ReducedDynamicsError, abg, half_swing
 from semiquad.robot import Robot
+
+
+def _cubic_jet(sp: CubicHermiteSpline, s: NDArray[np.float64]):
+    """(value, first, second derivative) of a cubic piecewise polynomial at s (k,) in one pass
+    (the same numbers as ``sp(s)``, ``sp(s, 1)``, ``sp(s, 2)``; three times fewer calls)."""
+    x, c = sp.x, sp.c
+    i = np.clip(np.searchsorted(x, s, side="right") - 1, 0, len(x) - 2)
+    d = s - x[i]
+    c3, c2, c1, c0 = c[0, i], c[1, i], c[2, i], c[3, i]
+    return ((c3 * d + c2) * d + c1) * d + c0, (3 * c3 * d + 2 * c2) * d + c1, 6 * c3 * d + 2 * c2
+
+
+def _cubic_jet_one(sp: CubicHermiteSpline, s: float) -> tuple[float, float, float]:
+    """:func:`_cubic_jet` at one point, in Python floats."""
+    x = sp.x
+    i = min(max(bisect.bisect_right(x, s) - 1, 0), len(x) - 2)
+    d = s - float(x[i])
+    c3, c2, c1, c0 = (float(v) for v in sp.c[:, i])
+    return ((c3 * d + c2) * d + c1) * d + c0, (3 * c3 * d + 2 * c2) * d + c1, 6 * c3 * d + 2 * c2
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +147,9 @@ class Orbit:
         dense samples is refined by two Newton steps on (c(tau) - p) . c'(tau) = 0 along the Hermite
         splines, so tau is a smooth function of the state (away from the orbit's centre).
         """
+        if np.ndim(theta) == 0 and np.ndim(dtheta) == 0:
+            tau, dist = self._project_one(float(theta), float(dtheta))
+            return np.asarray(tau), np.asarray(dist)
         p = self.to_plane(theta, dtheta)
         shape = p.shape[:-1]
         p = p.reshape(-1, 2)
@@ -137,10 +162,10 @@ class Orbit:
         tau0 = tau
         for _ in range(2):
             s = self.wrap(tau)
-            cx = (self._theta_spline(s) - c) / h - p[:, 0]
-            cy = self._dtheta_spline(s) / w - p[:, 1]
-            dx, dy = self._theta_spline(s, 1) / h, self._dtheta_spline(s, 1) / w
-            ddx, ddy = self._theta_spline(s, 2) / h, self._dtheta_spline(s, 2) / w
+            th, dx, ddx = _cubic_jet(self._theta_spline, s)
+            dth, dy, ddy = _cubic_jet(self._dtheta_spline, s)
+            cx, cy = (th - c) / h - p[:, 0], dth / w - p[:, 1]
+            dx, dy, ddx, ddy = dx / h, dy / w, ddx / h, ddy / w
             g = cx * dx + cy * dy
             dg = dx * dx + dy * dy + cx * ddx + cy * ddy
             step = -g / np.where(dg > 0, dg, dx * dx + dy * dy)
@@ -148,6 +173,31 @@ class Orbit:
         s = self.wrap(tau)
         dist = np.hypot((self._theta_spline(s) - c) / h - p[:, 0], self._dtheta_spline(s) / w - p[:, 1])
         return s.reshape(shape), dist.reshape(shape)
+
+    def _project_one(self, theta: float, dtheta: float) -> tuple[float, float]:
+        """:meth:`project` for one state in Python floats (the same steps; a controller's hot path)."""
+        c, h, w = self.scale
+        px, py = (theta - c) / h, dtheta / w
+        P = self._plane
+        m = P.shape[0] - 1
+        k = int(np.argmin((P[:m, 0] - px) ** 2 + (P[:m, 1] - py) ** 2))
+        tau0 = tau = float(self._plane_t[k])
+        dt = float(self._plane_t[1])
+        T = self.period
+        for _ in range(2):
+            s = tau % T
+            th, dx, ddx = _cubic_jet_one(self._theta_spline, s)
+            dth, dy, ddy = _cubic_jet_one(self._dtheta_spline, s)
+            cx, cy = (th - c) / h - px, dth / w - py
+            dx, dy, ddx, ddy = dx / h, dy / w, ddx / h, ddy / w
+            g = cx * dx + cy * dy
+            dg = dx * dx + dy * dy + cx * ddx + cy * ddy
+            step = -g / (dg if dg > 0 else dx * dx + dy * dy)
+            tau = min(max(tau + step, tau0 - dt), tau0 + dt)
+        s = tau % T
+        th = _cubic_jet_one(self._theta_spline, s)[0]
+        dth = _cubic_jet_one(self._dtheta_spline, s)[0]
+        return s, math.hypot((th - c) / h - px, dth / w - py)
 
     def distance(self, q: npt.ArrayLike, dq: npt.ArrayLike, *, samples: int = 512) -> NDArray[np.float64]:
         """Euclidean distance of full states (q, dq) to the orbit in R^{2n}, shape q.shape[:-1].

@@ -3,7 +3,8 @@
 Prints the controller (the hybrid cycle's multipliers), one row per step and, for a perturbed
 start, each step's step-length and timing errors against the unperturbed walk of the same plan:
 how a perturbation decays from step to step. ``--return-map`` adds the numerical return map's
-multipliers (:func:`semiquad.walk.return_map_multipliers`, ~20 two-step walks: minutes).
+multipliers (:func:`semiquad.walk.return_map_multipliers`, ~20 two-step walks: minutes);
+``--scan`` the largest single-joint start offsets (positions and velocities) survived for 3 steps.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ def walk_report(
     seed: int = 0,
     controller: str = "hybrid",
     return_map: bool = False,
+    scan: bool = False,
     log=None,
 ) -> dict:
     """The walk's numbers as a JSON-ready dict (see the module docstring).
@@ -68,6 +70,11 @@ def walk_report(
             }
             for a, b in zip(res.steps, ref.steps)
         ]
+    if scan:
+        for velocity, amps in ((False, (0.05, 0.1, 0.2, 0.3)), (True, (0.02, 0.05, 0.1, 0.2))):
+            rows = perturbation_scan(plan, amps, velocity=velocity, log=say)
+            key = "scan_dq" if velocity else "scan_q"
+            out[key] = {"rows": rows, "largest_survived": largest_survived(rows, 3)}
     if return_map:
         say("return map: about 20 two-step walks ...")
         rm = return_map_multipliers(plan)
@@ -75,6 +82,49 @@ def walk_report(
             "multipliers_abs": [float(abs(z)) for z in rm.multipliers],
             "fixed_point_residual": rm.fixed_point_residual,
         }
+    return out
+
+
+def perturbation_scan(
+    plan, amplitudes=(0.05, 0.1, 0.2, 0.3), *, steps: int = 3, velocity: bool = False, log=None
+) -> list[dict]:
+    """Which single-joint start offsets the walk survives for ``steps`` steps.
+
+    For each joint q1..q5 (q2..q5 for positions: q1 sets the phase) and each amplitude of either sign:
+    the start state of :func:`semiquad.walk.simulate_walk` offset in that one coordinate (positions
+    [rad], or velocities [rad/s] with ``velocity``). Rows: joint, amplitude, status, steps walked.
+    """
+    from semiquad.walk import simulate_walk
+
+    say = log or (lambda m: None)
+    rows = []
+    joints = range(5) if velocity else range(1, 5)
+    for j in joints:
+        for a in amplitudes:
+            for sign in (1.0, -1.0):
+                off = np.zeros(5)
+                off[j] = sign * a
+                kw = {"dq_offset": off} if velocity else {"q_offset": off}
+                res = simulate_walk(plan, steps, sample_dt=0.1, **kw)
+                rows.append({"joint": f"q{j + 1}", "offset": sign * a, "status": res.status, "steps": len(res.steps)})
+                say(f"{'dq' if velocity else 'q'}{j + 1} {sign * a:+.3g}: {res.status}")
+    return rows
+
+
+def largest_survived(rows: list[dict], steps: int) -> dict[str, tuple[float, float]]:
+    """Per joint: the largest negative and positive offsets below which every scanned one survived."""
+    out = {}
+    for joint in dict.fromkeys(r["joint"] for r in rows):
+        own = [r for r in rows if r["joint"] == joint]
+        lim = []
+        for sign in (-1.0, 1.0):
+            best = 0.0
+            for r in sorted((r for r in own if np.sign(r["offset"]) == sign), key=lambda r: abs(r["offset"])):
+                if r["steps"] < steps:
+                    break
+                best = r["offset"]
+            lim.append(best)
+        out[joint] = (lim[0], lim[1])
     return out
 
 
@@ -95,6 +145,11 @@ def _print(rep: dict) -> None:
         for e in rep["errors"]:
             print(f"                               {e['step'] + 1:4d}  {e['step_length_error_m']:+.3e}"
                   f"           {e['single_support_time_error_s']:+.3e}")
+    for key, unit in (("scan_q", "rad"), ("scan_dq", "rad/s")):
+        if key in rep:
+            print(f"largest single-joint start offsets survived for 3 steps [{unit}] (of those scanned):")
+            for joint, (lo, hi) in rep[key]["largest_survived"].items():
+                print(f"  {'d' if key == 'scan_dq' else ''}{joint}: {lo:+.3g} .. {hi:+.3g}")
     if "return_map" in rep:
         mu = ", ".join(f"{m:.3g}" for m in rep["return_map"]["multipliers_abs"][:4])
         print(f"return map multipliers |mu| (largest): {mu}")
@@ -103,7 +158,7 @@ def _print(rep: dict) -> None:
 def _cmd_walk(args) -> int:
     rep = walk_report(
         steps=args.steps, offset=args.offset, seed=args.seed, controller=args.controller,
-        return_map=args.return_map, log=lambda m: print(m, file=sys.stderr),
+        return_map=args.return_map, scan=args.scan, log=lambda m: print(m, file=sys.stderr),
     )
     _print(rep)
     if args.json:
@@ -121,5 +176,7 @@ def register_cli(sub) -> None:
     p.add_argument("--controller", choices=["hybrid", "segments"], default="hybrid",
                    help="one hybrid controller for the cycle (default) or one per segment")
     p.add_argument("--return-map", action="store_true", help="also the return map's multipliers (minutes)")
+    p.add_argument("--scan", action="store_true",
+                   help="also scan single-joint start offsets for the largest ones survived (minutes)")
     p.add_argument("--json", help="write the report as JSON to this file")
     p.set_defaults(func=_cmd_walk)

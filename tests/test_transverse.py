@@ -51,6 +51,17 @@ def test_projection_recovers_orbit_time(c1_orbit):
     np.testing.assert_allclose(c1_orbit.distance(q, dq), 0.0, atol=2e-5)  # chord error of 512 samples
 
 
+def test_projection_of_one_state_equals_the_batched_one(c1_orbit, rng):
+    """The scalar fast path (Python floats) and the batched path take the same steps."""
+    lo, hi = c1_orbit.theta_range
+    th = rng.uniform(lo, hi, 200)
+    dth = rng.normal(0.0, 0.05, 200)
+    tau, d = c1_orbit.project(th, dth)
+    one = np.array([[float(v) for v in c1_orbit.project(a, b)] for a, b in zip(th, dth)])
+    np.testing.assert_allclose(one[:, 0], tau, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(one[:, 1], d, rtol=1e-12, atol=1e-13)
+
+
 def test_coordinates_round_trip(c1_orbit, rng):
     n = c1_orbit.cs.n
     t = rng.uniform(0.1, 0.9, 8) * c1_orbit.period

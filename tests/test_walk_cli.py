@@ -17,3 +17,18 @@ def test_walk_command_reports_the_hybrid_cycle_and_each_step(tmp_path, capsys):
     assert max(rep["hybrid"]["multipliers_abs"]) < 1
     step = rep["steps"][0]
     assert abs(step["step_length"] - step["nominal_step_length"]) < 2e-3
+
+
+def test_largest_survived_stops_at_the_first_failure_on_each_side():
+    from semiquad.walk_cli import largest_survived
+
+    rows = [
+        {"joint": "q2", "offset": 0.05, "steps": 3},
+        {"joint": "q2", "offset": 0.2, "steps": 3},  # beyond a failure: not counted
+        {"joint": "q2", "offset": 0.1, "steps": 1},
+        {"joint": "q2", "offset": -0.05, "steps": 3},
+        {"joint": "q2", "offset": -0.1, "steps": 3},
+        {"joint": "q3", "offset": 0.05, "steps": 0},
+        {"joint": "q3", "offset": -0.05, "steps": 3},
+    ]
+    assert largest_survived(rows, 3) == {"q2": (-0.1, 0.05), "q3": (-0.05, 0.0)}

@@ -56,7 +56,8 @@ from semiquad.hybrid import (
 )
 from semiquad.orbit import Orbit
 from semiquad.riccati import transverse_weights
-from semiquad.transverse import coordinates, transverse_linearization
+from semiquad.transverse import coordinates
+from semiquad.walk import WalkPlan, _on_branch, _pose_from_stance, holdable_start, stance_coordinates
 
 StateMap = Callable[[NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
@@ -129,11 +130,10 @@ class HalfOrbitGain:
     counts as before the rest point (negative), then clipped to the half orbit [0, T/2]."""
 
     phase_gain: PhaseGain = field(repr=False)
-    period: float
+    orbit: Orbit = field(repr=False)
 
     def gain(self, tau: npt.ArrayLike) -> NDArray[np.float64]:
-        tau = np.asarray(tau, dtype=float)
-        return self.phase_gain.gain(np.where(tau > 0.75 * self.period, tau - self.period, tau))
+        return self.phase_gain.gain(self.orbit.signed_phase(tau))
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,13 +170,11 @@ class HybridGaitController:
         return hybrid_monodromy(self.solution.cycle, gains)
 
 
-def step_reset_map(plan, k_from: int, k_to: int) -> StateMap:
+def step_reset_map(plan: WalkPlan, k_from: int, k_to: int) -> StateMap:
     """The step-to-step jump of a walk plan: motion stops at touchdown, then the next step starts at
     rest in the nearest pose to its own with both feet where they are (module docstring).
 
     Maps segment ``k_from``'s stance coordinates (q, dq) to segment ``k_to``'s (q, 0)."""
-    from semiquad.walk import _on_branch, _pose_from_stance, holdable_start, stance_coordinates
-
     step_to = next(i for i, ks in enumerate(plan.steps) if k_to in ks)
     step_from = next(i for i, ks in enumerate(plan.steps) if k_from in ks)
     st_from, st_to = plan.stances[step_from], plan.stances[step_to]
@@ -194,7 +192,7 @@ def step_reset_map(plan, k_from: int, k_to: int) -> StateMap:
 
 
 def design_hybrid_controller(
-    plan,
+    plan: WalkPlan,
     *,
     w_I: float = 1e5,
     w_y: float = 1e3,
@@ -219,8 +217,7 @@ def design_hybrid_controller(
     phases, jumps, offsets, kinds = [], [], [], []
     for k, s in enumerate(segs):
         orb = orbits[k]
-        lin = plan.controllers[k].linearization if plan.controllers[k].linearization.orbit is orb else None
-        lin = lin or transverse_linearization(orb)
+        lin = plan.controllers[k].linearization
         phases.append(HybridPhase(s.label, lin, 0.5 * orb.period, Q, R))
         nk = (k + 1) % N
         theta_end = orb.theta_turn
@@ -238,7 +235,7 @@ def design_hybrid_controller(
     cycle = HybridCycle(tuple(phases), tuple(jumps), tuple(W for _ in range(N)))
     sol = solve_hybrid_riccati(cycle, steps=steps)
     ctrls = tuple(
-        TransverseController(orb, ph.system, HalfOrbitGain(g, orb.period), "projection")  # type: ignore[arg-type]
+        TransverseController(orb, ph.system, HalfOrbitGain(g, orb), "projection")  # type: ignore[arg-type]
         for orb, ph, g in zip(orbits, phases, sol.gains)
     )
     return HybridGaitController(orbits, ctrls, sol, tuple(jumps), tuple(offsets), tuple(kinds), Q, R, W)
@@ -278,8 +275,7 @@ def _run_phase(ctrl: TransverseController, q0, dq0, *, rtol=1e-9, atol=1e-11):
         return np.concatenate([dq, ddq])
 
     def phase_end(t, x):
-        tau = float(orb.project(x[0], x[n])[0])
-        return 0.5 * Tp - (tau if tau <= 0.75 * Tp else tau - Tp)
+        return 0.5 * Tp - float(orb.signed_phase(orb.project(x[0], x[n])[0]))
 
     phase_end.terminal, phase_end.direction = True, -1
     sol = solve_ivp(
@@ -293,7 +289,7 @@ def _run_phase(ctrl: TransverseController, q0, dq0, *, rtol=1e-9, atol=1e-11):
 
 def simulate_cycle(
     design: HybridGaitController,
-    plan,
+    plan: WalkPlan,
     s0: npt.ArrayLike,
     *,
     cycles: int = 1,
@@ -327,7 +323,7 @@ def simulate_cycle(
 
 
 def cycle_return_map(
-    design: HybridGaitController, plan, *, eps: float = 1e-5
+    design: HybridGaitController, plan: WalkPlan, *, eps: float = 1e-5
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(Jacobian (2n-1, 2n-1), its eigenvalues by modulus) of the nonlinear cycle map: x_perp at phase
     0's start surface -> x_perp one cycle later, by central differences around the gait's start.

@@ -174,6 +174,12 @@ class Orbit:
         dist = np.hypot((self._theta_spline(s) - c) / h - p[:, 0], self._dtheta_spline(s) / w - p[:, 1])
         return s.reshape(shape), dist.reshape(shape)
 
+    def signed_phase(self, tau: npt.ArrayLike) -> NDArray[np.float64]:
+        """tau [s] in [0, T) as a phase in (-T/4, 3T/4]: a state a little before the rest point
+        counts as negative, so a half orbit from the rest point runs over [0, T/2]."""
+        tau = np.asarray(tau, dtype=float)
+        return np.where(tau > 0.75 * self.period, tau - self.period, tau)
+
     def _project_one(self, theta: float, dtheta: float) -> tuple[float, float]:
         """:meth:`project` for one state in Python floats (the same steps; a controller's hot path)."""
         c, h, w = self.scale

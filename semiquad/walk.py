@@ -319,9 +319,7 @@ def _single_support(
 
     def phase_end(t, x):
         q, dq = coords(x[:7], x[7:])
-        tau = float(ctrl.orbit.project(q[0], dq[0])[0])
-        phi = tau if tau <= 0.75 * Tp else tau - Tp  # signed phase in (-T/4, 3T/4]
-        return 0.5 * Tp - phi
+        return 0.5 * Tp - float(ctrl.orbit.signed_phase(ctrl.orbit.project(q[0], dq[0])[0]))
 
     def theta_out(t, x):
         th = coords(x[:7], x[7:])[0][0]

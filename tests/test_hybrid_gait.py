@@ -131,3 +131,15 @@ def test_nominal_cycle_on_the_pinned_model(plan):
 def test_unknown_controller_is_refused():
     with pytest.raises(WalkError, match="expected 'hybrid' or 'segments', found 'pd'"):
         design_walk(controller="pd")
+
+
+def test_the_same_cycle_under_the_per_segment_gains(plan):
+    """The hybrid monodromy is a function of the gains: the hybrid controllers' own gains give the
+    solution's monodromy back, and the per-segment rocking-orbit gains also keep the cycle stable."""
+    hyb = plan.hybrid
+    own = hyb.monodromy_with(hyb.controllers)
+    np.testing.assert_allclose(own, hyb.solution.monodromy, rtol=1e-4, atol=1e-6 * np.abs(own).max())
+    seg = design_walk(controller="segments")
+    assert seg.hybrid is None
+    mu = np.abs(np.linalg.eigvals(hyb.monodromy_with(seg.controllers)))
+    assert mu.max() < 1

@@ -626,6 +626,46 @@ def _run(
     )
 
 
+def lifting_offset(plan: WalkPlan, q_offset: npt.ArrayLike) -> NDArray[np.float64]:
+    """``q_offset`` (5,) or its negative, whichever starts the swing foot higher (a random start
+    perturbation that the ground allows, to first order)."""
+    q0 = plan.gait.segments[0].profile.q[0]
+    off = np.asarray(q_offset, dtype=float)
+    sw = _swing_point(plan.stances[0])
+    up = plan.robot.joint_positions(q0 + off)[sw, 1] >= plan.robot.joint_positions(q0 - off)[sw, 1]
+    return off if up else -off
+
+
+GROUND_TOLERANCE = 1e-5  # [m]: the identified gait's poses put the feet within 5 um of the ground
+
+
+def check_start(plan: WalkPlan, X: NDArray[np.float64], dX: NDArray[np.float64]) -> None:
+    """Refuse a single-support start that the ground does not allow: the swing foot or a joint
+    below the ground (more than :data:`GROUND_TOLERANCE`), or the swing foot on it moving down.
+
+    Raises:
+        WalkError: saying which point, by how much.
+    """
+    m = plan.model
+    sw = _swing_point(plan.stances[0])
+    P = m.joint_positions(X)
+    h = float(P[sw, 1])
+    if h < -GROUND_TOLERANCE:
+        raise WalkError(
+            f"the start puts the swing foot {1e3 * -h:.3g} mm below the ground: expected on or above "
+            "it (offsets of q2..q5 of the other sign lift it)"
+        )
+    low = int(np.argmin(P[1:5, 1])) + 1
+    if P[low, 1] < -GROUND_TOLERANCE:
+        raise WalkError(f"the start puts joint point P{low} {1e3 * -P[low, 1]:.3g} mm below the ground")
+    vy = float((m._gen.joint_jacobians(X, m._p)[sw] @ dX)[1])
+    if h < GROUND_TOLERANCE and vy < -1e-9:
+        raise WalkError(
+            f"the swing foot starts on the ground moving down at {1e3 * -vy:.3g} mm/s: expected "
+            "at rest or moving up"
+        )
+
+
 def simulate_walk(
     plan: WalkPlan,
     steps: int = 10,
@@ -639,12 +679,16 @@ def simulate_walk(
     """Walk ``steps`` steps from the gait's first pose (hind foot at the origin) plus offsets.
 
     Args:
-        q_offset, dq_offset: offsets (5,) of the pinned start state (eq. 29 coordinates) [rad, rad/s].
+        q_offset, dq_offset: offsets (5,) of the pinned start state (eq. 29 coordinates) [rad, rad/s];
+            the start must keep the swing foot on or above the ground (:func:`check_start`).
         sample_dt: spacing of the single-support samples in the time series [s] (double support is
             sampled at its control period, 4 ms).
         progress: called with (step index, steps) as each step starts.
         should_stop: asked before each step and each double support; True stops the walk with
             status 'cancelled', keeping the completed steps.
+
+    Raises:
+        WalkError: offsets of the wrong shape, or a start the ground does not allow.
     """
     seg = plan.gait.segments[0]
     qo = np.zeros(5) if q_offset is None else np.asarray(q_offset, float)
@@ -655,6 +699,7 @@ def simulate_walk(
         )
     q, dq = seg.profile.q[0] + qo, seg.profile.dq[0] + dqo
     X, dX = floating_from_pinned(plan.robot, q, dq)
+    check_start(plan, X, dX)
     return _run(
         plan, X, dX, n_steps=steps, first_step=0, start="single", sample_dt=sample_dt,
         progress=progress, should_stop=should_stop,

@@ -28,9 +28,10 @@ def walk_report(
 ) -> dict:
     """The walk's numbers as a JSON-ready dict (see the module docstring).
 
-    offset: standard deviation of random offsets of q2..q5 at the start [rad] (``seed``).
+    offset: standard deviation of random offsets of q2..q5 at the start [rad] (``seed``), their
+    sign chosen so that the swing foot starts above the ground (:func:`semiquad.walk.lifting_offset`).
     """
-    from semiquad.walk import design_walk, return_map_multipliers, simulate_walk
+    from semiquad.walk import design_walk, lifting_offset, return_map_multipliers, simulate_walk
 
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
@@ -47,7 +48,7 @@ def walk_report(
         }
     q_off = None
     if offset > 0:
-        q_off = np.r_[0.0, np.random.default_rng(seed).normal(0.0, offset, 4)]
+        q_off = lifting_offset(plan, np.r_[0.0, np.random.default_rng(seed).normal(0.0, offset, 4)])
         out["q_offset_rad"] = q_off.tolist()
 
     def run(q0, label):
@@ -92,9 +93,10 @@ def perturbation_scan(
 
     For each joint q1..q5 (q2..q5 for positions: q1 sets the phase) and each amplitude of either sign:
     the start state of :func:`semiquad.walk.simulate_walk` offset in that one coordinate (positions
-    [rad], or velocities [rad/s] with ``velocity``). Rows: joint, amplitude, status, steps walked.
+    [rad], or velocities [rad/s] with ``velocity``). Rows: joint, offset, status, steps walked,
+    refused (a start below the ground or moving into it, :func:`semiquad.walk.check_start`).
     """
-    from semiquad.walk import simulate_walk
+    from semiquad.walk import WalkError, simulate_walk
 
     say = log or (lambda m: None)
     rows = []
@@ -105,21 +107,29 @@ def perturbation_scan(
                 off = np.zeros(5)
                 off[j] = sign * a
                 kw = {"dq_offset": off} if velocity else {"q_offset": off}
-                res = simulate_walk(plan, steps, sample_dt=0.1, **kw)
-                rows.append({"joint": f"q{j + 1}", "offset": sign * a, "status": res.status, "steps": len(res.steps)})
-                say(f"{'dq' if velocity else 'q'}{j + 1} {sign * a:+.3g}: {res.status}")
+                row = {"joint": f"q{j + 1}", "offset": sign * a}
+                try:
+                    res = simulate_walk(plan, steps, sample_dt=0.1, **kw)
+                    row.update(status=res.status, steps=len(res.steps), refused=False)
+                except WalkError as e:  # a start below the ground: not a perturbation to survive
+                    row.update(status=f"refused: {e}", steps=0, refused=True)
+                rows.append(row)
+                say(f"{'dq' if velocity else 'q'}{j + 1} {sign * a:+.3g}: {row['status']}")
     return rows
 
 
-def largest_survived(rows: list[dict], steps: int) -> dict[str, tuple[float, float]]:
-    """Per joint: the largest negative and positive offsets below which every scanned one survived."""
+def largest_survived(rows: list[dict], steps: int) -> dict[str, tuple[float | None, float | None]]:
+    """Per joint: the largest negative and positive offsets below which every scanned one survived
+    (starts refused as below the ground are skipped; a side with none allowed gives None)."""
     out = {}
     for joint in dict.fromkeys(r["joint"] for r in rows):
         own = [r for r in rows if r["joint"] == joint]
         lim = []
         for sign in (-1.0, 1.0):
-            best = 0.0
-            for r in sorted((r for r in own if np.sign(r["offset"]) == sign), key=lambda r: abs(r["offset"])):
+            side = sorted((r for r in own if np.sign(r["offset"]) == sign and not r.get("refused")),
+                          key=lambda r: abs(r["offset"]))
+            best = 0.0 if side else None
+            for r in side:
                 if r["steps"] < steps:
                     break
                 best = r["offset"]
@@ -149,7 +159,8 @@ def _print(rep: dict) -> None:
         if key in rep:
             print(f"largest single-joint start offsets survived for 3 steps [{unit}] (of those scanned):")
             for joint, (lo, hi) in rep[key]["largest_survived"].items():
-                print(f"  {'d' if key == 'scan_dq' else ''}{joint}: {lo:+.3g} .. {hi:+.3g}")
+                fmt = lambda v: "refused" if v is None else f"{v:+.3g}"  # noqa: E731
+                print(f"  {'d' if key == 'scan_dq' else ''}{joint}: {fmt(lo)} .. {fmt(hi)}")
     if "return_map" in rep:
         mu = ", ".join(f"{m:.3g}" for m in rep["return_map"]["multipliers_abs"][:4])
         print(f"return map multipliers |mu| (largest): {mu}")

@@ -127,7 +127,7 @@ class WalkPanel:
             gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
                              "supports); about 5 s of computing per step. Play it in the Play tab (Show: walk).")
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
-            self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad]", min=0.0, max=0.05,
+            self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0, max=0.05,
                                                step=0.001, initial_value=0.0)
             self.controller = gui.add_dropdown("controller", options=CONTROLLERS, initial_value=CONTROLLERS[0])
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
@@ -151,7 +151,7 @@ class WalkPanel:
         steps, eps = int(self.steps.value), float(self.perturbation.value)
         kind = CONTROLLER_KINDS[self.controller.value]
         robot = self.studio.robot
-        offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None
+        offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
         cached = self._plan
         key = (good.design, kind)
 
@@ -164,8 +164,9 @@ class WalkPanel:
                 self._plan = (key, plan)
             if cancel.is_set():
                 return None
+            q_off = None if offset is None else walk.lifting_offset(plan, offset)  # the foot rises
             try:
-                res = self.simulate(watched_plan(plan, steps, progress, cancel), steps, q_offset=offset,
+                res = self.simulate(watched_plan(plan, steps, progress, cancel), steps, q_offset=q_off,
                                     should_stop=cancel.is_set)
             except Cancelled:
                 return None

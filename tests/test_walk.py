@@ -12,6 +12,7 @@ from semiquad.walk import (
     design_walk,
     holdable_start,
     joint_torques,
+    lifting_offset,
     simulate_walk,
     stance_coordinates,
 )
@@ -115,13 +116,21 @@ def test_time_series_is_consistent(two_steps):
 def test_bad_start(plan):
     with pytest.raises(WalkError, match=r"expected shape \(5,\)"):
         simulate_walk(plan, 1, q_offset=np.zeros(4))
+    # +0.05 rad on q3 puts the swing foot 37 mm into the ground; the other sign lifts it
+    down = np.array([0.0, 0.0, 0.05, 0.0, 0.0])
+    with pytest.raises(WalkError, match=r"swing foot 37(\.\d+)? mm below the ground"):
+        simulate_walk(plan, 1, q_offset=down)
+    np.testing.assert_array_equal(lifting_offset(plan, down), -down)
+    # on the ground and moving down: dq4 > 0 moves the front foot down at the start
+    with pytest.raises(WalkError, match="moving down"):
+        simulate_walk(plan, 1, dq_offset=np.array([0.0, 0.0, 0.0, 0.1, 0.0]))
 
 
 def test_double_support_resets_a_perturbed_step(plan, two_steps):
     """A perturbed first step changes that step's numbers, but the double support hands the next
     step the same start as without the perturbation (the return map's multipliers are ~0)."""
     rng = np.random.default_rng(12)
-    off = rng.normal(0, 0.02, 5)
+    off = lifting_offset(plan, rng.normal(0, 0.02, 5))
     a = two_steps
     b = simulate_walk(plan, 2, q_offset=off, sample_dt=0.05)
     assert a.status == b.status == "ok"

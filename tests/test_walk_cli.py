@@ -30,5 +30,9 @@ def test_largest_survived_stops_at_the_first_failure_on_each_side():
         {"joint": "q2", "offset": -0.1, "steps": 3},
         {"joint": "q3", "offset": 0.05, "steps": 0},
         {"joint": "q3", "offset": -0.05, "steps": 3},
+        {"joint": "q4", "offset": 0.05, "steps": 0, "refused": True},  # below the ground: skipped
+        {"joint": "q4", "offset": -0.05, "steps": 3},
     ]
-    assert largest_survived(rows, 3) == {"q2": (-0.1, 0.05), "q3": (-0.05, 0.0)}
+    got = largest_survived(rows, 3)
+    assert got["q2"] == (-0.1, 0.05) and got["q3"] == (-0.05, 0.0)
+    assert got["q4"] == (-0.05, None)

@@ -26,8 +26,9 @@ Dimensions may change from phase to phase (F_i is m_{i+1} x m_i).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt

@@ -28,15 +28,16 @@ Jump maps of the transverse coordinates, x_perp^+ = c + F x_perp^- to first orde
 :func:`design_hybrid_controller` solves the periodic Riccati problem with these jump conditions
 (:func:`semiquad.hybrid.solve_hybrid_riccati`) for one controller of the whole cycle;
 :func:`simulate_cycle` runs it on the pinned model (eq. 4) with the same jumps, to check the
-linearization against the nonlinear hybrid system (:func:`cycle_return_map`).
+linearization against the nonlinear hybrid system (``tests/test_hybrid_gait.py``).
 
 Units: t [s], angles [rad], I [rad^2/s^2].
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -57,7 +58,13 @@ from semiquad.hybrid import (
 from semiquad.orbit import Orbit
 from semiquad.riccati import transverse_weights
 from semiquad.transverse import coordinates
-from semiquad.walk import WalkPlan, _on_branch, _pose_from_stance, holdable_start, stance_coordinates
+from semiquad.walk import (
+    WalkPlan,
+    _on_branch,
+    _pose_from_stance,
+    holdable_start,
+    stance_coordinates,
+)
 
 StateMap = Callable[[NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
@@ -204,7 +211,7 @@ def design_hybrid_controller(
     periodic Riccati solution with jump conditions; W = ``jump_weight`` * Q at every surface.
 
     Raises:
-        HybridGaitError: a segment's phase variable is not theta = q1 or a jump cannot be computed.
+        HybridGaitError: a step jump cannot be computed (no reset pose for the landed feet).
         semiquad.riccati.RiccatiError: no stabilising solution.
     """
     segs = plan.gait.segments
@@ -320,31 +327,3 @@ def simulate_cycle(
             break
     nxt = coordinates(design.orbits[0], q, dq) if status == "ok" else np.full(len(starts[0]), np.nan)
     return CycleRun(np.array(starts), np.array(ends), np.array(durs), nxt, status)
-
-
-def cycle_return_map(
-    design: HybridGaitController, plan: WalkPlan, *, eps: float = 1e-5
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(Jacobian (2n-1, 2n-1), its eigenvalues by modulus) of the nonlinear cycle map: x_perp at phase
-    0's start surface -> x_perp one cycle later, by central differences around the gait's start.
-
-    The linear prediction is the hybrid monodromy (:attr:`HybridGaitController.multipliers`)."""
-    orb = design.orbits[0]
-    n = orb.cs.n
-    s0 = np.zeros(2 * n - 1)
-    s0[0] = orb.theta0
-    E = np.eye(2 * n - 1) * eps
-    Da = np.stack(
-        [(coordinates(orb, *surface_state(orb, s0 + e)) - coordinates(orb, *surface_state(orb, s0 - e))) / (2 * eps) for e in E],
-        axis=1,
-    )
-    cols = []
-    for e in E:
-        runs = [simulate_cycle(design, plan, s0 + e), simulate_cycle(design, plan, s0 - e)]
-        for r in runs:
-            if r.status != "ok":
-                raise HybridGaitError(f"the cycle return map failed: {r.status}")
-        cols.append((runs[0].next_start - runs[1].next_start) / (2 * eps))
-    J = np.stack(cols, axis=1) @ np.linalg.inv(Da)
-    mu = np.linalg.eigvals(J)
-    return J, mu[np.argsort(-np.abs(mu))]

@@ -40,8 +40,9 @@ Units: t [s], lengths [m], angles [rad], forces [N], impulses [N s].
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable, Literal, NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt

@@ -159,7 +159,7 @@ def _print(rep: dict) -> None:
         if key in rep:
             print(f"largest single-joint start offsets survived for 3 steps [{unit}] (of those scanned):")
             for joint, (lo, hi) in rep[key]["largest_survived"].items():
-                fmt = lambda v: "refused" if v is None else f"{v:+.3g}"  # noqa: E731
+                fmt = lambda v: "refused" if v is None else f"{v:+.3g}"
                 print(f"  {'d' if key == 'scan_dq' else ''}{joint}: {fmt(lo)} .. {fmt(hi)}")
     if "return_map" in rep:
         mu = ", ".join(f"{m:.3g}" for m in rep["return_map"]["multipliers_abs"][:4])

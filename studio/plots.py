@@ -268,7 +268,7 @@ def walk_steps(steps: list[dict]) -> PlotData:
     """Per step of a walk: step length [cm] and single-support time [s], each with its nominal value
     from the gait (dashed), against the step number."""
     k = np.arange(1, len(steps) + 1, dtype=float)
-    col = lambda key, f=1.0: np.array([f * r[key] for r in steps], float)  # noqa: E731
+    col = lambda key, f=1.0: np.array([f * r[key] for r in steps], float)
     data = (k, col("step_length", 100.0), col("nominal_step_length", 100.0), col("single_support_time"),
             col("nominal_single_support_time"))
     series = ({"label": "step"},

@@ -63,11 +63,11 @@ def test_step_jump_acts_through_the_step_length_alone(plan):
         s0[0] = orb.theta_turn
         eps = 1e-6
 
-        def length(s):
+        def length(s, orb=orb, robot=robot):
             P = robot.joint_positions(surface_state(orb, s)[0])
             return P[5, 0] - P[0, 0]
 
-        def xp(s):
+        def xp(s, orb=orb):
             return coordinates(orb, *surface_state(orb, s))
 
         E = np.eye(9) * eps

@@ -111,7 +111,7 @@ class PhaseGain:
     P: NDArray[np.float64] = field(repr=False)
     K: NDArray[np.float64] = field(repr=False)
     _K: CubicSpline = field(repr=False)
-    _P: CubicSpline = field(repr=False)
+    _P: CubicSpline | None = field(repr=False)
 
     @property
     def duration(self) -> float:
@@ -122,7 +122,13 @@ class PhaseGain:
         return self._K(np.clip(np.asarray(t, dtype=float), 0.0, self.duration))
 
     def cost_matrix(self, t: npt.ArrayLike) -> NDArray[np.float64]:
-        """P(t), shape t.shape + (m, m); t clipped to [0, T_i]."""
+        """P(t), shape t.shape + (m, m); t clipped to [0, T_i].
+
+        Raises:
+            RiccatiError: the gain came from outside (:func:`gain_from_function`): no P is known.
+        """
+        if self._P is None:
+            raise RiccatiError("this gain was sampled from an outside K(t): it has no Riccati solution P(t)")
         return self._P(np.clip(np.asarray(t, dtype=float), 0.0, self.duration))
 
 
@@ -191,12 +197,12 @@ def hybrid_monodromy(
 
 
 def gain_from_function(phase: HybridPhase, K, *, steps: int = 200) -> PhaseGain:
-    """A :class:`PhaseGain` sampling an outside gain K(t) (k, p, m) (e.g. a per-orbit periodic one)."""
+    """A :class:`PhaseGain` sampling an outside gain K(t) (k, p, m) (e.g. a per-orbit periodic one);
+    its P is unknown (NaN, and :meth:`PhaseGain.cost_matrix` refuses)."""
     t = np.linspace(0.0, phase.duration, steps + 1)
     Kt = np.asarray(K(t), dtype=float)
     m = phase.n_states
-    P = np.full((len(t), m, m), np.nan)
-    return PhaseGain(t, P, Kt, CubicSpline(t, Kt, axis=0), CubicSpline(t, np.zeros_like(P), axis=0))
+    return PhaseGain(t, np.full((len(t), m, m), np.nan), Kt, CubicSpline(t, Kt, axis=0), None)
 
 
 def solve_hybrid_riccati(

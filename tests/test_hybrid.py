@@ -129,3 +129,13 @@ def test_bad_cycles_are_refused():
     dead = HybridPhase("x", _Constant(0.5, 0.0), 1.0, np.eye(1), np.eye(1))
     with pytest.raises(RiccatiError, match="does not stabilise|did not converge"):
         solve_hybrid_riccati(HybridCycle((dead,), (np.eye(1),), (np.eye(1),)), max_sweeps=20)
+
+
+def test_an_outside_gain_has_no_cost_matrix():
+    from semiquad.hybrid import gain_from_function
+
+    ph = HybridPhase("x", _Constant(0.5, 1.0), 1.0, np.eye(1), np.eye(1))
+    g = gain_from_function(ph, lambda t: np.full(np.shape(t) + (1, 1), 2.0))
+    assert g.gain(0.3)[0, 0] == pytest.approx(2.0) and g.gain(5.0)[0, 0] == pytest.approx(2.0)
+    with pytest.raises(RiccatiError, match="no Riccati solution"):
+        g.cost_matrix(0.5)

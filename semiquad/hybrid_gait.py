@@ -204,6 +204,7 @@ def design_hybrid_controller(
     w_I: float = 1e5,
     w_y: float = 1e3,
     w_dy: float = 10.0,
+    r: float = 1.0,
     jump_weight: float = 1.0,
     steps: int = 800,
 ) -> HybridGaitController:
@@ -218,7 +219,7 @@ def design_hybrid_controller(
     N = len(segs)
     orbits = tuple(c.orbit for c in plan.controllers)
     n = orbits[0].cs.n
-    Q, R = transverse_weights(n, w_I=w_I, w_y=w_y, w_dy=w_dy)
+    Q, R = transverse_weights(n, w_I=w_I, w_y=w_y, w_dy=w_dy, r=r)
     W = jump_weight * Q
     step_of = {k: i for i, ks in enumerate(plan.steps) for k in ks}
     phases, jumps, offsets, kinds = [], [], [], []

@@ -70,6 +70,7 @@ from semiquad.symmetry import reversed_coordinates
 from semiquad.transverse import coordinates, transverse_linearization
 
 Stance = Literal["hind", "front"]
+MAX_SPEED = 1e3  # [rad/s, m/s]: a single support whose speeds reach this has diverged
 
 
 class WalkError(SemiQuadError, RuntimeError):
@@ -336,7 +337,10 @@ def _single_support(
         sol = m.solve(x[:7], x[7:], torque(x[:7], x[7:]), contact="double")
         return (sol.F_front if sw == 5 else sol.F_hind)[1]
 
-    for f in (phase_end, theta_out, height, low_joint, unload):
+    def diverged(t, x):  # the right-hand side freezes beyond this speed
+        return MAX_SPEED - float(np.max(np.abs(x[7:])))
+
+    for f in (phase_end, theta_out, height, low_joint, unload, diverged):
         f.terminal, f.direction = True, -1
     x0 = np.concatenate([X0, dX0])
     if phase_end(0, x0) <= 0 or (until == "touchdown" and not held and height(0, x0) < -1e-9):
@@ -355,18 +359,19 @@ def _single_support(
 
         def rhs(t, x, contact=contact):
             X, dX = x[:7], x[7:]
-            if not np.all(np.isfinite(x)) or np.max(np.abs(dX)) > 1e3:
+            if not np.all(np.isfinite(x)) or np.max(np.abs(dX)) > MAX_SPEED:
                 return np.zeros(14)
             return np.concatenate([dX, m.solve(X, dX, torque(X, dX), contact=contact).ddX])
 
+        blown = f"the closed loop diverged (a speed reached {MAX_SPEED:g} rad/s or m/s)"
         if contact == "double":
             events, names = (
-                [phase_end, theta_out, low_joint, unload],
-                [sw_name, "theta left the orbit's range", "a joint hit the ground", "liftoff"],
+                [phase_end, theta_out, low_joint, unload, diverged],
+                [sw_name, "theta left the orbit's range", "a joint hit the ground", "liftoff", blown],
             )
         else:
-            events = [phase_end, theta_out, low_joint] + ([height] if until == "touchdown" else [])
-            names = [sw_name, "theta left the orbit's range", "a joint hit the ground", "touchdown"]
+            events = [phase_end, theta_out, low_joint, diverged] + ([height] if until == "touchdown" else [])
+            names = [sw_name, "theta left the orbit's range", "a joint hit the ground", blown, "touchdown"]
         sol = solve_ivp(
             rhs,
             (t_off, 3.0 * T_nom),

@@ -140,3 +140,23 @@ def test_double_support_resets_a_perturbed_step(plan, two_steps):
         b.steps[1].single_support_time, a.steps[1].single_support_time, atol=1e-3
     )
     assert min(b.steps[1].ds_margin_hind, b.steps[1].ds_margin_front) >= plan.ds_margin - 1e-6
+
+
+def test_a_diverging_single_support_is_diagnosed(plan):
+    """A controller that throws the robot (huge torques) ends the walk with a diagnosis, not a
+    timeout: the speeds cross MAX_SPEED and the event names it."""
+    import dataclasses
+
+    class Thrower:
+        def __init__(self, inner):
+            self._inner = inner
+
+        def torque(self, t, q, dq):
+            return np.full(4, 1e4)
+
+        def __getattr__(self, name):
+            return getattr(self._inner, name)
+
+    bad = dataclasses.replace(plan, controllers=tuple(Thrower(c) for c in plan.controllers))
+    res = simulate_walk(bad, 1, sample_dt=0.05)
+    assert "diverged" in res.status and res.steps == ()

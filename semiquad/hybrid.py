@@ -8,9 +8,10 @@ i = 0..N-1, each a linear system on [0, T_i] (eq. 62),
 
 joined by jumps at the switching surfaces, x_{i+1}(0) = F_i x_i(T_i) (the last jump closes the cycle
 into phase 0). The cost is eq. (65) over the cycle with a weight W_i on the state arriving at each
-surface. Dynamic programming gives eq. (64) on every phase with the jump conditions
+surface and a discount 0 < g_i <= 1 on the cost after it (how much phase i cares about what it hands
+over; 1 by default). Dynamic programming gives eq. (64) on every phase with the jump conditions
 
-    P_i(T_i) = F_i' P_{i+1}(0) F_i + W_i,
+    P_i(T_i) = g_i F_i' P_{i+1}(0) F_i + W_i,
 
 and the stabilising cycle-periodic solution is the limit of backward sweeps over the cycle from
 P_0(0) = 0 (the Riccati analogue of the thesis's backward integration; the one-shot method of
@@ -76,11 +77,12 @@ class HybridPhase:
 class HybridCycle:
     """Phases joined by jumps: ``jumps[i]`` (m_{i+1}, m_i) maps the end of phase i to the start of
     phase i + 1 (the last one to phase 0); ``jump_weights[i]`` (m_i, m_i) >= 0 weighs the state
-    arriving at surface i."""
+    arriving at surface i; ``discounts[i]`` in (0, 1] scales the cost after it (default all 1)."""
 
     phases: tuple[HybridPhase, ...]
     jumps: tuple[NDArray[np.float64], ...] = field(repr=False)
     jump_weights: tuple[NDArray[np.float64], ...] = field(repr=False)
+    discounts: tuple[float, ...] | None = None
 
     def __post_init__(self):
         N = len(self.phases)
@@ -101,6 +103,14 @@ class HybridCycle:
                 raise RiccatiError(f"jump weight {i}: expected shape ({m}, {m}), found {np.shape(self.jump_weights[i])}")
             if ph.duration <= 0:
                 raise RiccatiError(f"phase {ph.name!r}: expected a positive duration, found {ph.duration}")
+        if self.discounts is not None:
+            if len(self.discounts) != N or not all(0 < g <= 1 for g in self.discounts):
+                raise RiccatiError(
+                    f"discounts: expected {N} values in (0, 1], found {tuple(self.discounts)}"
+                )
+
+    def discount(self, i: int) -> float:
+        return 1.0 if self.discounts is None else float(self.discounts[i])
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,7 +149,7 @@ class HybridRiccatiSolution:
     Attributes:
         cycle: the problem. gains: one :class:`PhaseGain` per phase.
         residuals: per phase, eq. (64)'s relative residual (:func:`semiquad.riccati.riccati_residual`).
-        jump_residual: max_i ||P_i(T_i) - F_i' P_{i+1}(0) F_i - W_i||_F / ||P_i(T_i)||_F.
+        jump_residual: max_i ||P_i(T_i) - g_i F_i' P_{i+1}(0) F_i - W_i||_F / ||P_i(T_i)||_F.
         periodicity: relative change of P_0(0) over the last sweep. sweeps: sweeps made.
         monodromy: the closed loop's hybrid monodromy Psi (m_0, m_0); multipliers: its eigenvalues,
             largest modulus first. solve_time [s] (without the diagnostics).
@@ -235,7 +245,7 @@ def solve_hybrid_riccati(
         nxt = P_start
         for i in range(N - 1, -1, -1):
             F, W = cycle.jumps[i], cycle.jump_weights[i]
-            Ps[i] = _backward(cycle.phases[i], F.T @ nxt @ F + W, grids[i], rtol, atol)
+            Ps[i] = _backward(cycle.phases[i], cycle.discount(i) * F.T @ nxt @ F + W, grids[i], rtol, atol)
             nxt = Ps[i][0]
         P_start = Ps[0][0]
         if prev is not None:
@@ -257,7 +267,7 @@ def solve_hybrid_riccati(
     jres = 0.0
     for i in range(N):
         F, W = cycle.jumps[i], cycle.jump_weights[i]
-        target = F.T @ Ps[(i + 1) % N][0] @ F + W
+        target = cycle.discount(i) * F.T @ Ps[(i + 1) % N][0] @ F + W
         jres = max(jres, float(np.linalg.norm(Ps[i][-1] - target) / max(np.linalg.norm(Ps[i][-1]), 1e-300)))
     residuals = tuple(
         riccati_residual(ph.system, t, P, ph.Q, ph.R) for ph, t, P in zip(cycle.phases, grids, Ps)

@@ -26,7 +26,14 @@ Jump maps of the transverse coordinates, x_perp^+ = c + F x_perp^- to first orde
   rank one: the whole cycle couples through the step length alone.
 
 :func:`design_hybrid_controller` solves the periodic Riccati problem with these jump conditions
-(:func:`semiquad.hybrid.solve_hybrid_riccati`) for one controller of the whole cycle;
+(:func:`semiquad.hybrid.solve_hybrid_riccati`) for one controller of the whole cycle. The switch's
+jump is large on the shipped gait (max |F| = 108: C1's bowl is shallow, so an error in I moves its
+turning point, and each mrad of it is ~15 mrad of y for C2), and I can hardly be steered just
+before the switch (b1 ~ dtheta* -> 0): undiscounted, the jump condition drives C1's gains on I
+up to 5.5e3 (390 on C1's own rocking orbit) and a start 0.05 rad off in q2 diverges. The cost
+after a switch is therefore discounted (``switch_discount``, default 0.01: C1's gains stay under
+440, it survives 0.1 rad in q2 like the per-segment gains, and the landing is as accurate as
+undiscounted, x_perp at touchdown 2.3e-4 / 3.7e-4; measured on the pinned and the 7-DOF models).
 :func:`simulate_cycle` runs it on the pinned model (eq. 4) with the same jumps, to check the
 linearization against the nonlinear hybrid system (``tests/test_hybrid_gait.py``).
 
@@ -206,10 +213,12 @@ def design_hybrid_controller(
     w_dy: float = 10.0,
     r: float = 1.0,
     jump_weight: float = 1.0,
+    switch_discount: float = 0.01,
     steps: int = 800,
 ) -> HybridGaitController:
     """The hybrid cycle of a walk plan's gait (one phase per segment, switch and step jumps) and its
-    periodic Riccati solution with jump conditions; W = ``jump_weight`` * Q at every surface.
+    periodic Riccati solution with jump conditions; W = ``jump_weight`` * Q at every surface, and
+    the cost after a constraint switch discounted by ``switch_discount`` (module docstring).
 
     Raises:
         HybridGaitError: a step jump cannot be computed (no reset pose for the landed feet).
@@ -240,7 +249,8 @@ def design_hybrid_controller(
             kinds.append("step")
         jumps.append(F)
         offsets.append(c)
-    cycle = HybridCycle(tuple(phases), tuple(jumps), tuple(W for _ in range(N)))
+    discounts = tuple(switch_discount if k == "switch" else 1.0 for k in kinds)
+    cycle = HybridCycle(tuple(phases), tuple(jumps), tuple(W for _ in range(N)), discounts)
     sol = solve_hybrid_riccati(cycle, steps=steps)
     ctrls = tuple(
         TransverseController(orb, ph.system, HalfOrbitGain(g, orb), "projection")  # type: ignore[arg-type]

@@ -194,8 +194,13 @@ class WalkPanel:
                 raise walk.WalkError(f"the walk produced no motion ({res.status})")
             self.result = res
             self.track = WalkTrack(np.asarray(res.t, float), np.asarray(res.points, float))
+            hint = ""
+            if res.status != "ok" and plan.hybrid is not None:
+                hint = (" The hybrid controller lands the steps closer to the gait but tolerates smaller "
+                        "start perturbations than the per-segment one: try that controller.")
             self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
-                                 f"({res.status}); play it in the Play tab, Show: walk\n\n{controller_summary(plan)}")
+                                 f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
+                                 f"{controller_summary(plan)}")
             self.table.content = steps_markdown(res)
             if res.steps:
                 pd = plots.walk_steps(res.table())

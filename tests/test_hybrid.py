@@ -44,21 +44,23 @@ def _scalar_flow(a, b, q, r, T, p_end):
     return (pp - rho * pm) / (1 - rho)
 
 
-def test_scalar_cycle_matches_the_closed_form():
+@pytest.mark.parametrize("g", [1.0, 0.3])
+def test_scalar_cycle_matches_the_closed_form(g):
     """One unstable scalar phase closed by a jump x+ = f x-: the sweep's P(0) is the fixed point of
-    the closed-form Riccati flow composed with the jump condition p(T) = f^2 p(0) + w."""
+    the closed-form Riccati flow composed with the jump condition p(T) = g f^2 p(0) + w."""
     a, b, q, r, T, f, w = 0.8, 1.3, 2.0, 0.5, 1.7, 1.5, 0.7
     cyc = HybridCycle(
         (HybridPhase("x", _Constant(a, b), T, np.array([[q]]), np.array([[r]])),),
         (np.array([[f]]),),
         (np.array([[w]]),),
+        (g,),
     )
     sol = solve_hybrid_riccati(cyc, steps=400, tol=1e-12)
-    p0 = brentq(lambda p: _scalar_flow(a, b, q, r, T, f * f * p + w) - p, 1e-6, 1e3, xtol=1e-14)
+    p0 = brentq(lambda p: _scalar_flow(a, b, q, r, T, g * f * f * p + w) - p, 1e-6, 1e3, xtol=1e-14)
     assert sol.gains[0].P[0, 0, 0] == pytest.approx(p0, rel=1e-8)
     # the whole P(t), against the closed form from the same end value
     t = sol.gains[0].t
-    expected = [_scalar_flow(a, b, q, r, T - tk, f * f * p0 + w) for tk in t]
+    expected = [_scalar_flow(a, b, q, r, T - tk, g * f * f * p0 + w) for tk in t]
     np.testing.assert_allclose(sol.gains[0].P[:, 0, 0], expected, rtol=1e-8)
     # the residual checks eq. (64) between grid points through a spline of P: sampling error included
     assert sol.jump_residual < 1e-12 and sol.residuals[0] < 1e-4
@@ -125,6 +127,8 @@ def test_bad_cycles_are_refused():
         HybridCycle((ph,), (np.ones((2, 1)),), (np.eye(1),))
     with pytest.raises(RiccatiError, match="one jump and one jump weight per phase"):
         HybridCycle((ph,), (), ())
+    with pytest.raises(RiccatiError, match=r"discounts: expected 1 values in \(0, 1\], found \(1.5,\)"):
+        HybridCycle((ph,), (np.eye(1),), (np.eye(1),), (1.5,))
     # no control and an unstable cycle: no stabilising solution
     dead = HybridPhase("x", _Constant(0.5, 0.0), 1.0, np.eye(1), np.eye(1))
     with pytest.raises(RiccatiError, match="does not stabilise|did not converge"):

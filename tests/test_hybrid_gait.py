@@ -143,3 +143,20 @@ def test_the_same_cycle_under_the_per_segment_gains(plan):
     assert seg.hybrid is None
     mu = np.abs(np.linalg.eigvals(hyb.monodromy_with(seg.controllers)))
     assert mu.max() < 1
+
+
+def test_the_switch_discount_keeps_the_first_segment_robust(plan):
+    """Undiscounted, the large switch jump makes C1's gain on I grow to thousands near the switch
+    and a start 0.1 rad off in q2 diverges; the default discount keeps the gains moderate and that
+    start reaches the switch (on the pinned model)."""
+    from semiquad.hybrid_gait import design_hybrid_controller
+
+    undiscounted = design_hybrid_controller(plan, switch_discount=1.0)
+    assert np.abs(undiscounted.solution.gains[0].K[:, :, 0]).max() > 3e3
+    assert np.abs(plan.hybrid.solution.gains[0].K[:, :, 0]).max() < 1e3
+    orb = plan.hybrid.orbits[0]
+    q0, dq0 = orb.state(0.0)
+    q0 = q0 + np.array([0.0, -0.1, 0.0, 0.0, 0.0])
+    assert _run_phase(plan.hybrid.controllers[0], q0, dq0)[3]
+    q, dq, _, ok = _run_phase(undiscounted.controllers[0], q0, dq0)
+    assert not (ok and np.abs(dq).max() < 50)

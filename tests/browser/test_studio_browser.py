@@ -163,4 +163,6 @@ def test_synthesis_and_walk_tabs_render_and_run(page, fresh):
     page.wait_for_function("() => document.body.innerText.includes('reduced q max')", timeout=60_000)
     page.get_by_role("tab", name="Walk").click()
     page.wait_for_function("() => document.body.innerText.includes('Walk the current gait')", timeout=60_000)
+    page.wait_for_function("() => document.body.innerText.includes('lifting the foot')"
+                           " && document.body.innerText.includes('per step (dashed')", timeout=60_000)
     page.get_by_role("tab", name="Tune").click()

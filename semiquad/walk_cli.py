@@ -157,9 +157,10 @@ def _print(rep: dict) -> None:
                   f"           {e['single_support_time_error_s']:+.3e}")
     for key, unit in (("scan_q", "rad"), ("scan_dq", "rad/s")):
         if key in rep:
-            print(f"largest single-joint start offsets survived for 3 steps [{unit}] (of those scanned):")
+            print(f"largest single-joint start offsets survived for 3 steps [{unit}] (of those scanned; "
+                  "refused: the start would be below the ground or moving into it):")
             for joint, (lo, hi) in rep[key]["largest_survived"].items():
-                fmt = lambda v: "refused" if v is None else f"{v:+.3g}"
+                fmt = lambda v: "refused" if v is None else ("none" if v == 0 else f"{v:+.3g}")
                 print(f"  {'d' if key == 'scan_dq' else ''}{joint}: {fmt(lo)} .. {fmt(hi)}")
     if "return_map" in rep:
         mu = ", ".join(f"{m:.3g}" for m in rep["return_map"]["multipliers_abs"][:4])

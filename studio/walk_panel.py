@@ -196,8 +196,7 @@ class WalkPanel:
             self.track = WalkTrack(np.asarray(res.t, float), np.asarray(res.points, float))
             hint = ""
             if res.status != "ok" and plan.hybrid is not None:
-                hint = (" The hybrid controller lands the steps closer to the gait but tolerates smaller "
-                        "start perturbations than the per-segment one: try that controller.")
+                hint = " To compare, walk the same start with the per-segment controller."
             self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
                                  f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
                                  f"{controller_summary(plan)}")

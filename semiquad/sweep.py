@@ -11,7 +11,7 @@ satisfied). A design that cannot be solved (alpha vanishes, theta0 an equilibriu
 its error message.
 
 The designs run in chunks on a concurrent.futures-style executor: a local process pool by default
-(``workers`` processes), any object with ``submit(fn, *args) -> future`` (a
+(``workers`` processes, started by forkserver: never a fork of the caller's threads), any object with ``submit(fn, *args) -> future`` (a
 ``concurrent.futures.Executor`` or a ``dask.distributed.Client``), or ``executor="serial"`` (in
 this process). ``progress(done, total) -> bool | None`` is called as chunks finish (returning False
 cancels the rest; so does setting ``cancel``); a cancelled sweep returns the rows it has, the rest NaN.
@@ -22,6 +22,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import math
+import multiprocessing
 import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
@@ -242,7 +243,7 @@ def run_sweep(
                 break
         return SweepTable(names, D, values, tuple(errors), base, complete)
     own = executor is None
-    ex = cf.ProcessPoolExecutor(max_workers=workers or 2) if own else executor
+    ex = cf.ProcessPoolExecutor(max_workers=workers or 2, mp_context=_pool_context()) if own else executor
     if not hasattr(ex, "submit"):
         raise SweepError(f"executor: expected None, 'serial' or an object with submit(), found {type(ex).__name__}")
     try:
@@ -260,6 +261,13 @@ def run_sweep(
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
     return SweepTable(names, D, values, tuple(errors), base, complete)
+
+
+def _pool_context():
+    """forkserver where the platform has it (forking a process that runs threads can deadlock the
+    child, and the caller's threads are not ours to know), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
 def _stop(progress, cancel, done, total) -> bool:

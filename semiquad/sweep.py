@@ -13,8 +13,9 @@ its error message.
 The designs run in chunks on a concurrent.futures-style executor: a local process pool by default
 (``workers`` processes, started by forkserver: never a fork of the caller's threads), any object
 with ``submit(fn, *args) -> future`` (a ``concurrent.futures.Executor`` or a
-``dask.distributed.Client``), or ``executor="serial"`` (in this process). ``progress(done, total) -> bool | None`` is called as chunks finish (returning False
-cancels the rest; so does setting ``cancel``); a cancelled sweep returns the rows it has, the rest NaN.
+``dask.distributed.Client``), or ``executor="serial"`` (in this process).
+``progress(done, total) -> bool | None`` is called as chunks finish (returning False cancels the
+rest; so does setting ``cancel``); a cancelled sweep returns the rows it has, the rest NaN.
 """
 
 from __future__ import annotations

@@ -201,9 +201,9 @@ class WalkPanel:
                                  f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
                                  f"{controller_summary(plan)}")
             self.table.content = steps_markdown(res)
-            if res.steps:
-                pd = plots.walk_steps(res.table())
-                self.chart.series, self.chart.data = pd.series, pd.data
+            pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(
+                ("step", "step length [cm]", "single support [s]"))  # never the last walk's steps
+            self.chart.series, self.chart.data = pd.series, pd.data
         self.studio.walk_ready()
 
     def _on_error(self, message: str) -> None:

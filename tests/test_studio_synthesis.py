@@ -240,6 +240,7 @@ def test_walk_cancel_and_newer_run(fresh, monkeypatch):
     assert wp.task.wait(TIMEOUT)
     assert wp.result is not None and wp.result.status == "fake" and wp.track.duration == 1.0
     assert "fake" in wp.table.content
+    assert np.all(np.isnan(wp.chart.data[1]))  # no steps: the chart does not keep the last walk's
 
 
 def _fake_walk():

@@ -103,11 +103,10 @@ class HybridCycle:
                 raise RiccatiError(f"jump weight {i}: expected shape ({m}, {m}), found {np.shape(self.jump_weights[i])}")
             if ph.duration <= 0:
                 raise RiccatiError(f"phase {ph.name!r}: expected a positive duration, found {ph.duration}")
-        if self.discounts is not None:
-            if len(self.discounts) != N or not all(0 < g <= 1 for g in self.discounts):
-                raise RiccatiError(
-                    f"discounts: expected {N} values in (0, 1], found {tuple(self.discounts)}"
-                )
+        if self.discounts is not None and (
+            len(self.discounts) != N or not all(0 < g <= 1 for g in self.discounts)
+        ):
+            raise RiccatiError(f"discounts: expected {N} values in (0, 1], found {tuple(self.discounts)}")
 
     def discount(self, i: int) -> float:
         return 1.0 if self.discounts is None else float(self.discounts[i])

@@ -31,9 +31,10 @@ What the double support does to the hybrid problem: it tracks its reference to ~
 hands over, so the step-to-step map is a near-deadbeat reset (:func:`return_map_multipliers`: all ten
 multipliers |mu| <= 1e-6 on the thesis gait) and a perturbation only changes the step it happens in
 (``tests/test_walk.py``). The hybrid linearization sees the same: its step jump (the ideal
-reconfiguration) has rank one, through the step length. The closed-loop cycle is not the thesis gait: every step starts from
-:func:`holdable_start` (some 0.1-0.2 rad off in y), so the single supports take ~2.71-2.72 s instead
-of 2.39 s and the step is 0.0762 m instead of 0.0765 m.
+reconfiguration) has rank one, through the step length. The closed-loop cycle is not the thesis
+gait: every step after the first starts from :func:`holdable_start` (some 0.1-0.2 rad off in y), so
+the single supports take 2.71-2.74 s instead of 2.39 s; the steps are 0.07645 m (hybrid controller)
+or 0.0762 m (per segment) instead of 0.07646 m (``semiquad walk``, README).
 
 Units: t [s], lengths [m], angles [rad], forces [N], impulses [N s].
 """
@@ -42,7 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -68,6 +69,9 @@ from semiquad.riccati import solve_periodic_riccati, transverse_weights
 from semiquad.robot import Robot
 from semiquad.symmetry import reversed_coordinates
 from semiquad.transverse import coordinates, transverse_linearization
+
+if TYPE_CHECKING:  # hybrid_gait builds on this module
+    from semiquad.hybrid_gait import HybridGaitController
 
 Stance = Literal["hind", "front"]
 MAX_SPEED = 1e3  # [rad/s, m/s]: a single support whose speeds reach this has diverged
@@ -136,7 +140,7 @@ class WalkPlan:
     ds_settle: float = 0.4
     held_liftoff: bool = True
     ds_margin: float = 0.15
-    hybrid: object | None = field(default=None, repr=False)  # HybridGaitController (controller='hybrid')
+    hybrid: HybridGaitController | None = field(default=None, repr=False)  # controller='hybrid' 
 
 
 def design_walk(

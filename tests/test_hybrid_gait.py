@@ -158,5 +158,5 @@ def test_the_switch_discount_keeps_the_first_segment_robust(plan):
     q0, dq0 = orb.state(0.0)
     q0 = q0 + np.array([0.0, -0.1, 0.0, 0.0, 0.0])
     assert _run_phase(plan.hybrid.controllers[0], q0, dq0)[3]
-    q, dq, _, ok = _run_phase(undiscounted.controllers[0], q0, dq0)
+    _, dq, _, ok = _run_phase(undiscounted.controllers[0], q0, dq0)
     assert not (ok and np.abs(dq).max() < 50)

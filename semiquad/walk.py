@@ -110,6 +110,16 @@ def joint_torques(u_stance: NDArray[np.float64], stance: Stance) -> NDArray[np.f
     return -u_stance[::-1] if stance == "front" else u_stance
 
 
+class _NoGain:
+    """K = 0: the orbit and linearization carrier the hybrid design replaces (never walked with)."""
+
+    def __init__(self, n: int):
+        self._shape = (n - 1, 2 * n - 1)
+
+    def gain(self, tau):
+        return np.zeros(np.shape(tau) + self._shape)
+
+
 @dataclass(frozen=True, eq=False)
 class WalkPlan:
     """Everything designed once for a walk: the gait, the 7-DOF model and one controller per segment.
@@ -179,10 +189,14 @@ def design_walk(
     for s in gait.segments:
         orbit = periodic_orbit(s.robot, s.constraints, float(s.swing.theta[0]))
         lin = transverse_linearization(orbit)
-        Q, R = transverse_weights(s.robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy)
-        sol = solve_periodic_riccati(lin, Q, R)  # one-shot, or orthogonal iteration where it fails
-        methods.append(sol.method)
-        ctrls.append(TransverseController(orbit, lin, sol, "projection"))
+        if controller == "hybrid":  # the gains come from the hybrid design below
+            sol, method = _NoGain(s.robot.n), "hybrid"
+        else:
+            Q, R = transverse_weights(s.robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy)
+            sol = solve_periodic_riccati(lin, Q, R)  # one-shot, or orthogonal iteration where it fails
+            method = sol.method
+        methods.append(method)
+        ctrls.append(TransverseController(orbit, lin, sol, "projection"))  # type: ignore[arg-type]
     steps, stances, goals = [], [], []
     i = 0
     while i < len(gait.segments):
@@ -216,7 +230,7 @@ def design_walk(
     from semiquad.hybrid_gait import design_hybrid_controller  # it builds on this plan's orbits
 
     hyb = design_hybrid_controller(plan, w_I=w_I, w_y=w_y, w_dy=w_dy)
-    return replace(plan, controllers=hyb.controllers, riccati_methods=("hybrid",) * len(ctrls), hybrid=hyb)
+    return replace(plan, controllers=hyb.controllers, hybrid=hyb)
 
 
 class StepRecord(NamedTuple):

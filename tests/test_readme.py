@@ -15,7 +15,7 @@ def test_tour_runs(tmp_path, capsys):
     script.write_text(code)
     runpy.run_path(str(script), run_name="__main__")
     out = capsys.readouterr().out
-    assert "C1 from rest turns at" in out and "gait period" in out
+    assert "C1 from rest turns at" in out and "gait period" in out and "hybrid cycle multiplier" in out
 
 
 def test_setup_commands_are_real():

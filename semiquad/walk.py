@@ -229,7 +229,13 @@ def design_walk(
         return plan
     from semiquad.hybrid_gait import design_hybrid_controller  # it builds on this plan's orbits
 
-    hyb = design_hybrid_controller(plan, w_I=w_I, w_y=w_y, w_dy=w_dy)
+    try:
+        hyb = design_hybrid_controller(plan, w_I=w_I, w_y=w_y, w_dy=w_dy)
+    except SemiQuadError as e:
+        raise WalkError(
+            f"no hybrid controller for this gait: {e}; controller='segments' designs each segment "
+            "on its own"
+        ) from e
     return replace(plan, controllers=hyb.controllers, hybrid=hyb)
 
 

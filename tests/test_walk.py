@@ -160,3 +160,15 @@ def test_a_diverging_single_support_is_diagnosed(plan):
     bad = dataclasses.replace(plan, controllers=tuple(Thrower(c) for c in plan.controllers))
     res = simulate_walk(bad, 1, sample_dt=0.05)
     assert "diverged" in res.status and res.steps == ()
+
+
+def test_a_gait_without_a_hybrid_controller_says_what_to_do(plan, monkeypatch):
+    import semiquad.hybrid_gait as hg
+    from semiquad.riccati import RiccatiError
+
+    def refuse(*a, **k):
+        raise RiccatiError("closed-loop multipliers up to 1.2 (expected all inside the unit circle)")
+
+    monkeypatch.setattr(hg, "design_hybrid_controller", refuse)
+    with pytest.raises(WalkError, match="no hybrid controller for this gait: closed-loop multipliers.*'segments'"):
+        design_walk(plan.robot, plan.gait)

@@ -89,6 +89,7 @@ class Studio:
         self.control: controller.ControllerResult | None = None
         self.stale = False
         self.status: tuple[str, str] = ("computing ...", "busy")
+        self._notice: str | None = None  # what a load said, kept in front of the next result's line
         self.failure: str | None = None
         self.published = 0  # revision of the last published fast result (or failure)
         self.slow_published = 0
@@ -112,7 +113,7 @@ class Studio:
         if previous is not None and previous.design != design:
             if restore == "yes":
                 self._apply(self.state.replace(previous.design), sync=True)
-                self._set_status(f"restored the autosaved session of {_when(previous.saved_at)}", "info")
+                self._announce(f"restored the autosaved session of {_when(previous.saved_at)}")
             elif restore == "ask":
                 self._offer_restore(previous)
         self._player = threading.Thread(target=self._play_loop, name="studio-playback", daemon=True)
@@ -219,8 +220,15 @@ class Studio:
     def load_design(self, design: Design, message: str, *, loaded: bool = False) -> Upload:
         """Replace the whole design as one undoable edit (the sliders follow)."""
         self._apply(self.state.replace(design, loaded=loaded), sync=True)
-        self._set_status(message, "info")
+        self._announce(message)
         return Upload(True, message)
+
+    def _announce(self, message: str) -> None:
+        """An info line that the next computed result keeps in front of its own (else the result,
+        ~30 ms later, would replace it before anyone could read it)."""
+        with self._lock:
+            self._notice = message
+            self._set_status(message, "info")
 
     def set_status(self, message: str, kind: str) -> None:
         """The status line (kind 'ok', 'busy', 'error' or 'info'); for the panels' messages."""
@@ -360,7 +368,7 @@ class Studio:
             folder.remove()
             self.gui_status.restore_folder = None
             self._apply(self.state.replace(session.design), sync=True)
-            self._set_status(f"restored the autosaved session of {_when(session.saved_at)}", "info")
+            self._announce(f"restored the autosaved session of {_when(session.saved_at)}")
 
         def discard(_e: Any) -> None:
             folder.remove()
@@ -423,8 +431,10 @@ class Studio:
                 self._fit_time_slider()
                 self.scene.set_gait_overlays(res)
                 n_bad = len(res.report.failures)
+                notice, self._notice = self._notice, None
                 self._set_status(
-                    f"period {res.period:.3f} s, step {res.step_lengths[0] * 100:.1f} cm; "
+                    (f"{notice}; " if notice else "")
+                    + f"period {res.period:.3f} s, step {res.step_lengths[0] * 100:.1f} cm; "
                     + (f"{n_bad} check(s) failed" if n_bad else "all checks pass")
                     + f" ({1e3 * fast.elapsed:.0f} ms)", "ok" if not n_bad else "info")
                 self.gui_status.progress.value = 5.0
@@ -443,7 +453,8 @@ class Studio:
             self.failure = message
             with self.server.atomic():
                 suffix = "; showing the last good results (stale)" if self.stale else ""
-                self._set_status(f"diagnosis: {message}{suffix}", "error")
+                notice, self._notice = self._notice, None
+                self._set_status((f"{notice}; " if notice else "") + f"diagnosis: {message}{suffix}", "error")
                 if self.good is not None:
                     self.gui_plots.feasibility.content = panels.feasibility_html(
                         list(self.good.gait.report.checks), stale=True)

@@ -316,12 +316,17 @@ def test_upload_of_another_structure_rebuilds_the_sliders(fresh, shipped):
     res = fresh.load_upload("c1.json", json.dumps(doc).encode())
     assert res.ok, res.message
     assert fresh.wait_idle(TIMEOUT)
+    # the load's line stays readable in front of the recomputed result's
+    assert fresh.status[0].startswith("loaded C1 alone from c1.json; period ")
+    fresh.edit("C1.phip.0", 0.32)
+    assert fresh.wait_idle(TIMEOUT) and fresh.status[0].startswith("period ")  # said once only
     keys = set(fresh.all_inputs())
     assert "C1.theta0" in keys and not any(k.startswith("C2.") for k in keys) and "seg0.until" not in keys
     assert fresh.good.design.name == "C1 alone" and not fresh.stale
     fresh.all_inputs()["C1.phip.0"].value = 0.31
     assert fresh.wait_idle(TIMEOUT)
     assert fresh.good.design.value("C1.phip.0") == 0.31
+    fresh.undo()
     fresh.undo()
     fresh.undo()  # back across the upload: the two-set sliders return
     assert fresh.wait_idle(TIMEOUT)

@@ -37,12 +37,8 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from semiquad.riccati import (
-    RiccatiError,
-    _magnus_exponentials,
-    _product,
-    riccati_residual,
-)
+from semiquad import riccati
+from semiquad.riccati import RiccatiError, riccati_residual, riccati_rhs
 
 
 class LinearSystem(Protocol):
@@ -167,17 +163,7 @@ class HybridRiccatiSolution:
 
 def _backward(phase: HybridPhase, P_end: NDArray[np.float64], t: NDArray[np.float64], rtol: float, atol: float):
     m = phase.n_states
-    Rinv = np.linalg.inv(phase.R)
-    Q = phase.Q
-    sysm = phase.system
-
-    def rhs(tt, x):
-        P = x.reshape(m, m)
-        A = sysm.A(np.array([tt]))[0]
-        B = sysm.B(np.array([tt]))[0]
-        PB = P @ B
-        return (-(A.T @ P + P @ A - PB @ Rinv @ PB.T + Q)).ravel()
-
+    rhs = riccati_rhs(phase.system, phase.Q, phase.R)
     sol = solve_ivp(rhs, (t[-1], 0.0), P_end.ravel(), method="DOP853", rtol=rtol, atol=atol, t_eval=t[::-1])
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         raise RiccatiError(f"backward integration of eq. (64) on phase {phase.name!r} failed: {sol.message}")
@@ -187,12 +173,7 @@ def _backward(phase: HybridPhase, P_end: NDArray[np.float64], t: NDArray[np.floa
 
 def closed_loop_transition(phase: HybridPhase, gain: PhaseGain, *, steps: int = 400) -> NDArray[np.float64]:
     """Phi_i: the transition of x' = (A - B K) x over [0, T_i] (fourth-order Magnus), (m, m)."""
-    t = np.linspace(0.0, phase.duration, steps + 1)
-
-    def F(tt):
-        return phase.system.A(tt) - phase.system.B(tt) @ gain.gain(tt)
-
-    return _product(_magnus_exponentials(F, t))
+    return riccati.closed_loop_transition(phase.system, gain.gain, np.linspace(0.0, phase.duration, steps + 1))
 
 
 def hybrid_monodromy(

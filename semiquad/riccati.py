@@ -201,13 +201,18 @@ def closed_loop_multipliers(
 
     ``gain(t)`` returns K (k, p, m). Fourth-order Magnus over one period.
     """
-    t = _grid(system.period, steps)
+    mu = np.linalg.eigvals(closed_loop_transition(system, gain, _grid(system.period, steps)))
+    return mu[np.argsort(-np.abs(mu))]
+
+
+def closed_loop_transition(system, gain, t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The transition of x' = (A(t) - B(t) K(t)) x from t[0] to t[-1] (fourth-order Magnus on the
+    grid t), (m, m); ``gain(t)`` returns K (k, p, m)."""
 
     def F(tt):
         return system.A(tt) - system.B(tt) @ gain(tt)
 
-    mu = np.linalg.eigvals(_product(_magnus_exponentials(F, t)))
-    return mu[np.argsort(-np.abs(mu))]
+    return _product(_magnus_exponentials(F, t))
 
 
 # --- diagnostics ------------------------------------------------------------------------------------
@@ -414,6 +419,21 @@ def solve_periodic_riccati(
 # --- backward integration of eq. (64): the baseline -------------------------------------------------
 
 
+def riccati_rhs(system, Q: NDArray[np.float64], R: NDArray[np.float64]):
+    """dP/dt of eq. (64) as a ``solve_ivp`` right-hand side of the flattened P (m*m,)."""
+    m = Q.shape[0]
+    Rinv = np.linalg.inv(R)
+
+    def rhs(tt, x):
+        P = x.reshape(m, m)
+        A = system.A(np.array([tt]))[0]
+        B = system.B(np.array([tt]))[0]
+        PB = P @ B
+        return (-(A.T @ P + P @ A - PB @ Rinv @ PB.T + Q)).ravel()
+
+    return rhs
+
+
 def solve_backward(
     system: PeriodicSystem,
     Q: npt.ArrayLike | None = None,
@@ -438,16 +458,7 @@ def solve_backward(
     Q, R, m, p = _check_weights(system, Q, R)
     tic = time.perf_counter()
     T = system.period
-    Rinv = np.linalg.inv(R)
-
-    def rhs(tt, x):
-        P = x.reshape(m, m)
-        A = system.A(np.array([tt]))[0]
-        B = system.B(np.array([tt]))[0]
-        PB = P @ B
-        dP = -(A.T @ P + P @ A - PB @ Rinv @ PB.T + Q)
-        return dP.ravel()
-
+    rhs = riccati_rhs(system, Q, R)
     t = _grid(T, steps)
     P0 = np.zeros((m, m)) if P_T is None else np.asarray(P_T, dtype=float)
     prev = None

@@ -244,7 +244,7 @@ def run_sweep(
                 break
         return SweepTable(names, D, values, tuple(errors), base, complete)
     own = executor is None
-    ex = cf.ProcessPoolExecutor(max_workers=workers or 2, mp_context=_pool_context()) if own else executor
+    ex = cf.ProcessPoolExecutor(max_workers=workers or 2, mp_context=pool_context()) if own else executor
     if not hasattr(ex, "submit"):
         raise SweepError(f"executor: expected None, 'serial' or an object with submit(), found {type(ex).__name__}")
     try:
@@ -264,7 +264,7 @@ def run_sweep(
     return SweepTable(names, D, values, tuple(errors), base, complete)
 
 
-def _pool_context():
+def pool_context():
     """forkserver where the platform has it (forking a process that runs threads can deadlock the
     child, and the caller's threads are not ours to know), else spawn."""
     methods = multiprocessing.get_all_start_methods()

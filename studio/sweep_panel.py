@@ -12,7 +12,6 @@ cell". Either replaces the two values as one undoable edit.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import multiprocessing
 import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -126,7 +125,7 @@ class SweepPanel:
     def _executor(self) -> cf.ProcessPoolExecutor:
         with self._pool_lock:
             if self._pool is None:
-                self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("forkserver"))
+                self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=sweep.pool_context())
             return self._pool
 
     def start_sweep(self) -> bool:

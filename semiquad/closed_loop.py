@@ -199,7 +199,10 @@ def _rhs_factory(robot: Robot, controller: Controller, lo: float, hi: float, b: 
         q, dq = X[:, :n], X[:, n:]
         alive = (q[:, 0] > lo) & (q[:, 0] < hi) & np.all(np.isfinite(X), axis=1) & (np.abs(dq).max(axis=1) < 1e3)
         out = np.zeros_like(X)
-        if np.any(alive):
+        if b == 1 and alive[0] and hasattr(controller, "closed_loop"):  # one state: the float variants
+            out[0, :n] = dq[0]
+            out[0, n:] = controller.closed_loop(t, q[0], dq[0])[1]
+        elif np.any(alive):
             qa, dqa = q[alive], dq[alive]
             tt = np.full(qa.shape[0], t)
             if hasattr(controller, "closed_loop"):

@@ -51,7 +51,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from semiquad.closed_loop import TransverseController
+from semiquad.closed_loop import TransverseController, _rhs_factory
 from semiquad.errors import SemiQuadError
 from semiquad.hybrid import (
     HybridCycle,
@@ -280,17 +280,9 @@ class CycleRun(NamedTuple):
 
 def _run_phase(ctrl: TransverseController, q0, dq0, *, rtol=1e-9, atol=1e-11):
     orb = ctrl.orbit
-    robot = orb.robot
-    n = robot.n
+    n = orb.robot.n
     Tp = orb.period
-    lo, hi = orb.theta_range
-
-    def rhs(t, x):
-        q, dq = x[:n], x[n:]
-        if not (lo < q[0] < hi) or not np.all(np.isfinite(x)):
-            return np.zeros(2 * n)
-        _, ddq = ctrl.closed_loop(0.0, q, dq)  # one state: the generated float variants
-        return np.concatenate([dq, ddq])
+    rhs = _rhs_factory(orb.robot, ctrl, *orb.theta_range, 1)  # frozen outside the range or diverged
 
     def phase_end(t, x):
         return 0.5 * Tp - float(orb.signed_phase(orb.project(x[0], x[n])[0]))

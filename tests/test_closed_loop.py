@@ -146,21 +146,66 @@ def test_batch_reports_each_start(semiquad_robot, controller):
 
 
 def test_a_run_with_progress_is_the_same_run_and_stops_between_pieces(controller):
-    """With progress/cancel the run goes a quarter period at a time (the library's convention): the
-    same motion to the integrator's tolerance, a report per piece, and a set cancel stops it there."""
+    """The run goes a quarter period at a time (the library's convention): the same motion as one
+    solve_ivp over the whole run to the integrator's tolerance, a report per piece, and a set cancel
+    stops it there."""
     import threading
 
+    from scipy.integrate import solve_ivp
+
+    from semiquad.control.closed_loop import closed_loop_rhs
     from semiquad.progress import Cancelled
 
-    q0, dq0 = start_state(controller.orbit, q_offset=[0.0, 0.05, 0.0, 0.0, 0.0])
-    whole = simulate(controller.orbit, controller, q0, dq0, periods=1.0, samples_per_period=40)
+    o = controller.orbit
+    q0, dq0 = start_state(o, q_offset=[0.0, 0.05, 0.0, 0.0, 0.0])
+    rhs = closed_loop_rhs(o.robot, controller, *o.theta_range, 1, speed_limit=50.0)
+    t = np.linspace(0.0, o.period, 41)
+    whole = solve_ivp(rhs, (0.0, o.period), np.r_[q0, dq0], method="DOP853", rtol=1e-7, atol=1e-9, t_eval=t)
     seen: list[float] = []
     pieces = simulate(controller.orbit, controller, q0, dq0, periods=1.0, samples_per_period=40,
                       progress=lambda f, m: seen.append(f), cancel=threading.Event())
     np.testing.assert_allclose(pieces.t, whole.t, atol=1e-12)
-    np.testing.assert_allclose(pieces.q, whole.q, atol=1e-5)
-    assert seen == pytest.approx([0.25, 0.5, 0.75, 1.0]) and pieces.status == whole.status == "ok"
+    np.testing.assert_allclose(pieces.q, whole.y[:5].T, atol=1e-5)
+    assert seen == pytest.approx([0.25, 0.5, 0.75, 1.0]) and pieces.status == "ok"
     stop = threading.Event()
     with pytest.raises(Cancelled):
         simulate(controller.orbit, controller, q0, dq0, periods=1.0, cancel=stop,
                  progress=lambda f, m: stop.set())  # cancelled after the first quarter period
+
+
+class _ChattersAbove:
+    """The transverse controller, except that a start whose q2 is above ``q2`` gets a bang-bang torque
+    -U sign(dq2) on the first motor: a sliding mode on dq2 = 0 that no step size resolves."""
+
+    name = "chatters"
+
+    def __init__(self, controller, q2):
+        self.c, self.q2 = controller, q2
+
+    def torque(self, t, q, dq):
+        u = np.array(self.c.torque(t, q, dq), dtype=float)
+        bang = np.asarray(q)[..., 1] > self.q2
+        u[bang] = 0.0
+        u[bang, 0] = -200.0 * np.sign(np.asarray(dq)[bang, 1])
+        return u
+
+
+def test_a_start_that_stalls_the_integrator_fails_alone(controller):
+    """A chattering start spends the evaluation budget: it ends 'failed' with the reason, its samples stop
+    where it was frozen, and the other start of the batch runs as it would alone."""
+    from semiquad.control.closed_loop import Limits, simulate_batch
+
+    o = controller.orbit
+    q_rest = o.state(0.0)[0]
+    chat = _ChattersAbove(controller, q_rest[1] + 0.5)
+    (qa, dqa), (qb, dqb) = (start_state(o, q_offset=[0.0, d, 0.0, 0.0, 0.0]) for d in (0.8, 0.02))
+    limits = Limits(evaluations=3000)
+    run = simulate_batch(o, chat, np.stack([qa, qb]), np.stack([dqa, dqb]), periods=0.5, samples_per_period=40,
+                         limits=limits)
+    assert run.status == ("failed", "ok"), run.reason
+    assert "stalled" in run.reason[0] and "3000" in run.reason[0]
+    assert run.valid[0] < run.t.size and run.valid[1] == run.t.size
+    alone = simulate(o, chat, qb, dqb, periods=0.5, samples_per_period=40, limits=limits)
+    np.testing.assert_allclose(run.q[:, 1], alone.q, atol=1e-6)
+    single = simulate(o, chat, qa, dqa, periods=0.5, samples_per_period=40, limits=limits)
+    assert single.status == "failed" and "stalled" in single.reason and not single.summary.startswith("ok")

@@ -18,12 +18,12 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
+from semiquad.control.budgeted_integration import integrate_in_pieces
 from semiquad.control.controller import ClosedLoopError, Controller, TransverseController, design_controller
 from semiquad.control.transverse import coordinates
 from semiquad.model.robot import Robot
-from semiquad.progress import Progress, check_cancel, report
+from semiquad.progress import Progress
 from semiquad.vhc.orbit import Orbit
 
 # --- simulation ---------------------------------------------------------------------------------------
@@ -36,11 +36,18 @@ class Limits(NamedTuple):
     Attributes:
         speed: largest |dq_i| [rad/s] (C1's orbit moves at most 0.023 rad/s on q1; the shipped
             controller's runs from 1 rad on q2 stay below 3 rad/s on every joint);
-        effort: largest |u_i| [N m] (the shipped C1 controller needs about 18 N m from 1 rad on q2).
+        effort: largest |u_i| [N m] (the shipped C1 controller needs about 18 N m from 1 rad on q2);
+        evaluations: right-hand-side evaluations allowed per quarter period; a start that needs more
+            has *stalled* (status 'failed'). Under the 'projection' schedule the nearest orbit point,
+            hence tau and K(tau), jumps near the centre of the orbit's loop, and a state caught there
+            chatters across the jump: DOP853's step falls to ~1e-9 s and the run would never end
+            (measured on C2 from dq2 + 1.5 rad/s at t = 0.4585 s). A regular quarter period takes at
+            most about 2,000 (C1's region-of-attraction starts).
     """
 
     speed: float = 50.0
     effort: float = 1e3
+    evaluations: int = 20_000
 
 
 DIVERGED = "diverged"
@@ -112,13 +119,14 @@ def start_state(
     return q, dq
 
 
-def closed_loop_rhs(robot: Robot, controller: Controller, lo: float, hi: float, b: int, *, speed_limit: float = 1e3):
+def closed_loop_rhs(robot: Robot, controller: Controller, lo: float, hi: float, b: int, *, speed_limit: float = 1e3,
+                    frozen: NDArray[np.bool_] | None = None):
     """The ``solve_ivp`` right-hand side of eq. (45) under ``controller`` for b stacked states (2 n b,).
 
     A state whose theta = q1 leaves (lo, hi), that is not finite, whose speed max|dq_i| reaches
-    ``speed_limit`` [rad/s], or whose derivative is not finite is frozen (derivative zero), so that it
-    stays detectable there: callers
-    report it as diverged (:func:`simulate_batch`), never as a motion.
+    ``speed_limit`` [rad/s], whose derivative is not finite, or that ``frozen`` (b,) marks (read at
+    every call) is frozen (derivative zero), so that it stays detectable there: callers report it as
+    diverged or failed (:func:`simulate_batch`), never as a motion.
     """
     n = robot.n
 
@@ -126,6 +134,8 @@ def closed_loop_rhs(robot: Robot, controller: Controller, lo: float, hi: float, 
         X = x.reshape(b, 2 * n)
         q, dq = X[:, :n], X[:, n:]
         alive = (q[:, 0] > lo) & (q[:, 0] < hi) & np.all(np.isfinite(X), axis=1) & (np.abs(dq).max(axis=1) < speed_limit)
+        if frozen is not None:
+            alive &= ~frozen
         out = np.zeros_like(X)
         if b == 1 and alive[0] and hasattr(controller, "closed_loop"):  # one state: the float variants
             out[0, :n] = dq[0]
@@ -226,51 +236,29 @@ def simulate_batch(
     bad0 = ~np.all(np.isfinite(x0), axis=1)
     x0[bad0] = 0.0
     x0[bad0, 0] = hi + 1.0  # a frozen placeholder (solve_ivp refuses a non-finite start)
-    rhs = closed_loop_rhs(robot, controller, lo, hi, b, speed_limit=limits.speed)
-    if progress is None and cancel is None:
-        sol = solve_ivp(rhs, (0.0, T), x0.ravel(), method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval)
-        ts, ys, status, message = sol.t, sol.y, sol.status, sol.message
-    else:
-        ts, ys, status, message = _integrate_in_pieces(rhs, T, 0.25 * orbit.period, x0.ravel(), t_eval, rtol, atol,
-                                                       progress, cancel)
-    sol = _Integrated(ts, ys, status, message)
+    stalled = np.zeros(b, dtype=bool)
+    rhs = closed_loop_rhs(robot, controller, lo, hi, b, speed_limit=limits.speed, frozen=stalled)
+    sol = integrate_in_pieces(rhs, T, 0.25 * orbit.period, x0, t_eval, rtol, atol, limits.evaluations, stalled,
+                               progress, cancel)
     X = sol.y.T.reshape(-1, b, 2 * n)
     X[:, bad0] = np.nan
     q, dq = X[..., :n], X[..., n:]
     valid, reasons = _verdicts(orbit, controller, sol.t, q, dq, limits)
-    status = tuple(DIVERGED if r else "ok" for r in reasons)
+    status = [DIVERGED if r else "ok" for r in reasons]
+    for i in np.flatnonzero(sol.stalled_from < valid_time(sol.t, valid)):
+        valid[i] = int(np.searchsorted(sol.t, sol.stalled_from[i], side="right"))  # frozen from there on
+        status[i] = "failed"
+        reasons[i] = (f"the integrator stalled at t = {sol.stalled_at[i]:.3f} s (more than {limits.evaluations} "
+                      "right-hand-side evaluations in a quarter period: the closed loop chatters)")
     if sol.status != 0:
-        status = tuple("failed" if s == "ok" else s for s in status)
+        status = ["failed" if s == "ok" else s for s in status]
         reasons = [r or f"integration failed at t = {sol.t[-1] if sol.t.size else 0.0:.3f} s: {sol.message}" for r in reasons]
-    return BatchRun(sol.t, q, dq, status, tuple(reasons), valid)
+    return BatchRun(sol.t, q, dq, tuple(status), tuple(reasons), valid)
 
 
-class _Integrated(NamedTuple):
-    t: NDArray[np.float64]
-    y: NDArray[np.float64]
-    status: int
-    message: str
-
-
-def _integrate_in_pieces(rhs, T: float, piece: float, x0: NDArray[np.float64], t_eval: NDArray[np.float64],
-                         rtol: float, atol: float, progress: Progress | None, cancel: threading.Event | None,
-                         ) -> tuple[NDArray[np.float64], NDArray[np.float64], int, str]:
-    """solve_ivp over [0, T] in pieces of ``piece`` [s], each started from the last one's end state."""
-    edges = np.append(np.arange(0.0, T, piece), T)
-    ts, ys = [np.zeros(0)], [np.zeros((x0.size, 0))]
-    x = x0
-    for a, b in zip(edges[:-1], edges[1:]):
-        check_cancel(cancel, "the closed-loop run")
-        te = t_eval[(t_eval >= a) & (t_eval <= b) if a == 0.0 else (t_eval > a) & (t_eval <= b)]
-        sol = solve_ivp(rhs, (float(a), float(b)), x, method="DOP853", rtol=rtol, atol=atol, t_eval=te,
-                        dense_output=te.size == 0 or te[-1] < b)
-        ts.append(sol.t)
-        ys.append(sol.y)
-        if sol.status != 0:
-            return np.concatenate(ts), np.concatenate(ys, axis=1), int(sol.status), str(sol.message)
-        x = sol.sol(b) if sol.sol is not None else sol.y[:, -1]
-        report(progress, b / T, f"closed loop: {b:.2f} of {T:.2f} s")
-    return np.concatenate(ts), np.concatenate(ys, axis=1), 0, "the solver reached the end"
+def valid_time(t: NDArray[np.float64], valid: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The time of each start's first invalid sample (inf when all are valid)."""
+    return np.where(valid < t.size, t[np.minimum(valid, t.size - 1)], np.inf)
 
 
 def simulate(

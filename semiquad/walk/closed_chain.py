@@ -60,6 +60,67 @@ def project_to_chain(
     )
 
 
+def project_to_chain_batch(
+    model: FloatingModel,
+    G: npt.ArrayLike,
+    feet: npt.ArrayLike,
+    tangents: npt.ArrayLike | None = None,
+    *,
+    tol: float = 1e-11,
+    iters: int = 50,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """:func:`project_to_chain` of every row of G (n, 7) at once (the same Gauss-Newton steps, each
+    row stopped where its own foot error falls below ``tol``), and the derivatives of the projected
+    poses along ``tangents`` (n, 7, m): forward mode through every step X+ = X - J^T y, S y = r,
+    S = J J^T, r = f(X) - feet,
+
+        dX+ = dX - dJ^T y - J^T S^-1 (J dX - (dJ J^T + J dJ^T) y),
+
+    dJ = (J(X + e dX) - J(X - e dX)) / 2 e along each tangent (error O(e^2), e |dX| = 1e-5), then
+    projected once more onto J dX = 0 at the converged pose (the step's derivative where r = 0).
+    Returns (X (n, 7), the tangents (n, 7, m) or None).
+    """
+    X = np.array(G, dtype=float)
+    feet = np.asarray(feet, dtype=float)
+    T = None if tangents is None else np.array(tangents, dtype=float)
+    left = np.arange(len(X))
+    r = np.zeros((0, 4))
+    for _ in range(iters):
+        r = feet_positions(model, X[left]) - feet
+        keep = np.max(np.abs(r), axis=1) >= tol
+        left, r = left[keep], r[keep]
+        if len(left) == 0:
+            break
+        Xa = X[left]
+        J = model.feet_jacobian(Xa)  # (a, 4, 7)
+        Jt = np.swapaxes(J, 1, 2)
+        S = J @ Jt
+        y = np.linalg.solve(S, r[..., None])  # (a, 4, 1)
+        X[left] = Xa - (Jt @ y)[..., 0]
+        if T is not None:
+            V = T[left]  # (a, 7, m)
+            e = 1e-5 / np.maximum(np.linalg.norm(V, axis=1), 1e-300)  # (a, m)
+            step = np.swapaxes(V * e[:, None, :], 1, 2)  # (a, m, 7)
+            Jp = model.feet_jacobian(Xa[:, None, :] + step)
+            Jm = model.feet_jacobian(Xa[:, None, :] - step)
+            dJ = (Jp - Jm) / (2 * e[:, :, None, None])  # (a, m, 4, 7)
+            Jty = Jt @ y  # (a, 7, 1)
+            dS_y = dJ @ Jty[:, None] + J[:, None] @ (np.swapaxes(dJ, 2, 3) @ y[:, None])  # (a, m, 4, 1)
+            rhs = J @ V - np.swapaxes(dS_y[..., 0], 1, 2)  # (a, 4, m)
+            dJt_y = np.swapaxes((np.swapaxes(dJ, 2, 3) @ y[:, None])[..., 0], 1, 2)  # (a, 7, m)
+            T[left] = V - dJt_y - Jt @ np.linalg.solve(S, rhs)
+    else:
+        raise DoubleSupportError(
+            f"projection onto the closed chain did not converge: foot error {np.max(np.abs(r)):.3g} m, "
+            f"expected < {tol:g} m"
+        )
+    if T is not None:
+        J = model.feet_jacobian(X)
+        Jt = np.swapaxes(J, 1, 2)
+        T = T - Jt @ np.linalg.solve(J @ Jt, J @ T)
+    return X, T
+
+
 def floating_from_points(robot: Robot, P: npt.ArrayLike) -> NDArray[np.float64]:
     """X (7,) of the pose with joint points P (6, 2) [m], hind foot P_0 first (inverse of
     ``FloatingModel.joint_positions``): the link angles a_k = atan2(P_k - P_{k-1}) give the pinned

@@ -11,6 +11,7 @@ cached and hash-verified like :mod:`semiquad.model.compiled`):
   M metric; the max-min internal force (the same candidates, in the same order). When the cone
   margin falls short the QP data (W, x_c, C, d) go back to Python, DAQP solves the QP
   (:func:`~semiquad.walk.force_distribution.cone_qp`), and ``sq_ds_finish`` forms u, F and ddX;
+  ``sq_ds_margins``: the cone margins of many states, never relaxed (:mod:`semiquad.walk.lead_in`);
 * ``sq_ds_rk4``: one classical RK4 step of the plant with both feet held under a held torque,
   through the model's compiled ``sq_contact_solve``, and the first stage's reactions.
 
@@ -249,6 +250,17 @@ int sq_ds_distribute(terms_fn terms, const double *X, const double *dX, const do
   return 1;
 }
 
+/* The cone margins (2 each) of n states S = [X, dX, ddXc] (n x 21), never relaxed; -1: a singular factor. */
+int sq_ds_margins(terms_fn terms, int n, const double *S, const double *p, double mu, int om, int oh,
+                  int oj, int ojd, double *t, double *w, double *qp, double *out, double *m) {
+  for (int i = 0; i < n; ++i) {
+    const double *s = S + 21 * i;
+    if (sq_ds_distribute(terms, s, s + 7, s + 14, p, mu, -1e300, om, oh, oj, ojd, t, w, qp, out)) return -1;
+    m[2 * i] = out[15], m[2 * i + 1] = out[16];
+  }
+  return 0;
+}
+
 /* One RK4 step of the plant with both feet held (mask 3) under torque u; x = [X, dX] (14).
    xout (14): the state after dt; sol0 (11): [ddX, F_hind, F_front] at x. Returns 0, or 1 if a
    contact solve failed. */
@@ -292,6 +304,7 @@ class DSKernel:
         self._finish = self._lib.sq_ds_finish
         self._finish.restype = None
         self._rk4 = self._lib.sq_ds_rk4
+        self._margins = self._lib.sq_ds_margins
         self._rk4.restype = ctypes.c_int
         self._local = threading.local()
 
@@ -319,6 +332,15 @@ class DSKernel:
             return 1, None, (qp[:16].reshape(4, 4).copy(), qp[16:20].copy(), qp[20:36].reshape(4, 4).copy(),
                              qp[36:40].copy())
         raise np.linalg.LinAlgError("the double-support distribution met a singular factorization")
+
+    def margins(self, S: NDArray[np.float64], mu: float) -> NDArray[np.float64]:
+        """Both feet's cone margins [N] of states S = [X, dX, ddXc] (n, 21), never relaxed: (n, 2)."""
+        (_, ptr), S, m = self._buffers(), np.ascontiguousarray(S, dtype=np.float64), np.empty((len(S), 2))
+        if self._margins(self._terms, ctypes.c_int(len(S)), ctypes.c_void_p(S.ctypes.data), self._ptr,
+                         ctypes.c_double(mu), *self._offsets, ptr["t"], ptr["w"], ptr["qp"], ptr["out"],
+                         ctypes.c_void_p(m.ctypes.data)):
+            raise np.linalg.LinAlgError("the double-support distribution met a singular factorization")
+        return m
 
     def finish(self, a: NDArray[np.float64], z: float) -> NDArray[np.float64]:
         """u, F, ddX, margins (17,) from the last :meth:`distribute` of this thread and the QP's (a, z)."""

@@ -35,8 +35,9 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import DoubleSupportError, feet_positions, project_to_chain
-from semiquad.walk.force_distribution import distribute, feasible_acceleration
+from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.force_distribution import feasible_acceleration
+from semiquad.walk.lead_in import LeadInConstraints
 from semiquad.walk.reconfiguration import ReconfigurationPlan, phi, straight_path, time_law
 
 log = logging.getLogger(__name__)
@@ -95,48 +96,39 @@ def plan_feasible_reconfiguration(
     base = path(time_law(t / T)) + a1[None, :] * phi(T - t, 0.3)[:, None]
     B = _basis(t, lead, order)
 
-    def reference(c: NDArray[np.float64]) -> tuple[NDArray[np.float64], CubicSpline]:
-        G = base.copy()
-        G[:, 2:] += B @ c.reshape(5, order).T
-        X = [X0]
-        for g in G[1:-1]:
-            X.append(project_to_chain(model, g, feet))
-        X.append(Xg_p)
-        Xs = np.array(X)
-        return Xs, CubicSpline(t, Xs, axis=0, bc_type="clamped")
-
-    def constraints(c: NDArray[np.float64]) -> NDArray[np.float64]:
-        Xs, sp = reference(c)
-        dXs, ddXs = sp(t, 1), sp(t, 2)
-        out = []
-        for X, dX, ddX in zip(Xs, dXs, ddXs):
-            cmd = distribute(model, X, dX, ddX, mu=mu, margin=-1e9)[0]
-            out.append((cmd.margin_hind - margin, cmd.margin_front - margin))
-        h = model.joint_positions(Xs)[:, 1:-1, 1] - clearance
-        # in units of the margin asked for, so the least violation weighs forces and heights alike
-        return np.concatenate([np.ravel(out) / margin, h[1:-1].ravel() / clearance])
-
+    problem = LeadInConstraints(model, t, base, B, X0, Xg_p, feet, mu=mu, margin=margin, clearance=clearance)
     if warm_start is None:  # b_0 starts with the feasible acceleration at rest nearest zero
         c0 = np.zeros((5, order))
         c0[:, 0] = feasible_acceleration(model, X0, mu=mu, margin=margin)[2:] * (0.03456 * lead**2 / 2)
         c0 = c0.ravel()
     else:
         c0 = np.ravel(warm_start).astype(float)
-    g0 = constraints(c0)
+    g0 = problem.values(c0)
     c = c0
     if g0.min() < 0:
-        # max s - w |c|^2 subject to g(c) >= s, s <= 0: the least violation first, then the least change
-        n = c0.size
+        # max s - w |c|^2 subject to g(c) >= s, s <= 0: the least violation first, then the least change.
+        # SLSQP sees c / kappa, kappa = (2 w)^-1/2, so the objective's Hessian is the identity its
+        # quasi-Newton matrix starts from (with c itself it starts 5000x too stiff and creeps: 60 steps)
+        n, w = c0.size, 1e-4
+        kappa = (2 * w) ** -0.5
+
+        def ineq(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return problem.values(kappa * x[:-1]) - x[-1]
+
+        def ineq_jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            Jc = kappa * problem.jacobian(kappa * x[:-1])
+            return np.concatenate([Jc, -np.ones((len(Jc), 1))], axis=1)
+
         res = minimize(
-            lambda x: float(-x[-1] + 1e-4 * x[:-1] @ x[:-1]), np.r_[c0, g0.min()],
-            jac=lambda x: np.r_[2e-4 * x[:-1], -1.0], method="SLSQP",
+            lambda x: float(-x[-1] + 0.5 * x[:-1] @ x[:-1]), np.r_[c0 / kappa, g0.min()],
+            jac=lambda x: np.r_[x[:-1], -1.0], method="SLSQP",
             bounds=[(None, None)] * n + [(None, 0.0)],
-            constraints=[{"type": "ineq", "fun": lambda x: constraints(x[:-1]) - x[-1]}],
-            options={"maxiter": max_iterations, "eps": 1e-6, "ftol": 1e-9},
+            constraints=[{"type": "ineq", "fun": ineq, "jac": ineq_jac}],
+            options={"maxiter": max_iterations, "ftol": 1e-9},
         )
-        c = res.x[:-1]
+        c = kappa * res.x[:-1]
         log.debug("feasible reference: %s after %d iterations", res.message, res.nit)
-    g = constraints(c)
+    g = problem.values(c)
     nf = 2 * samples
     fm, cl = float(margin * (g[:nf].min() + 1)), float(clearance * (g[nf:].min() + 1))
     i = int(np.argmin(g))
@@ -151,6 +143,7 @@ def plan_feasible_reconfiguration(
             f"{fm:.3g} N (expected >= {margin:g}), least clearance {1e3 * cl:.3g} mm (expected >= "
             f"{1e3 * clearance:g})"
         )
-    Xs, sp = reference(c)
+    Xs, _ = problem.poses(c)
+    sp = CubicSpline(t, Xs, axis=0, bc_type="clamped")
     plan = ReconfigurationPlan(X0, Xg_p, feet, T, float(np.max(np.abs(Xg_p - Xg))), cl, sp)
     return FeasibleReference(plan, c.reshape(5, order), fm, cl)

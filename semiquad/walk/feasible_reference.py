@@ -53,11 +53,45 @@ class FeasibleReference(NamedTuple):
     clearance: float
 
 
-def _basis(t: NDArray[np.float64], lead: float, order: int) -> NDArray[np.float64]:
+def lead_in_basis(t: NDArray[np.float64], lead: float, order: int) -> NDArray[np.float64]:
     """b_j(t), j < order, shape (len(t), order) (module doc)."""
     tt = np.clip(t, 0.0, lead) / lead
     base = tt**2 * (1 - tt) ** 3 / 0.03456  # peak 1 (at t = 0.4 T_1)
     return np.stack([base * tt**j for j in range(order)], axis=1)
+
+
+_W = 1e-4  # the weight of |c|^2 in the objective
+_KAPPA = (2 * _W) ** -0.5
+
+
+def _least_violation(
+    problem: LeadInConstraints, c0: NDArray[np.float64], s0: float, kappa: float, max_iterations: int
+) -> NDArray[np.float64]:
+    """c of max s - w |c|^2 subject to g(c) >= s, s <= 0 (the least violation first, then the least
+    change), by SLSQP from (c0, s0) with the exact Jacobian of :mod:`semiquad.walk.lead_in`.
+
+    SLSQP sees c / kappa: with kappa = (2 w)^-1/2 the objective's Hessian is the identity its
+    quasi-Newton matrix starts from (with kappa = 1 it starts 5000x too stiff and creeps: 60 steps).
+    """
+    n = c0.size
+
+    def ineq(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return problem.values(kappa * x[:-1]) - x[-1]
+
+    def ineq_jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        Jc = kappa * problem.jacobian(kappa * x[:-1])
+        return np.concatenate([Jc, -np.ones((len(Jc), 1))], axis=1)
+
+    w = _W * kappa**2
+    res = minimize(
+        lambda x: float(-x[-1] + w * x[:-1] @ x[:-1]), np.r_[c0 / kappa, s0],
+        jac=lambda x: np.r_[2 * w * x[:-1], -1.0], method="SLSQP",
+        bounds=[(None, None)] * n + [(None, 0.0)],
+        constraints=[{"type": "ineq", "fun": ineq, "jac": ineq_jac}],
+        options={"maxiter": max_iterations, "ftol": 1e-9},
+    )
+    log.debug("feasible reference: %s after %d iterations (kappa %g)", res.message, res.nit, kappa)
+    return np.asarray(kappa * res.x[:-1], dtype=np.float64)
 
 
 def plan_feasible_reconfiguration(
@@ -94,7 +128,7 @@ def plan_feasible_reconfiguration(
     a1 = feasible_acceleration(model, Xg_p, mu=mu)
     t = np.linspace(0.0, T, samples)
     base = path(time_law(t / T)) + a1[None, :] * phi(T - t, 0.3)[:, None]
-    B = _basis(t, lead, order)
+    B = lead_in_basis(t, lead, order)
 
     problem = LeadInConstraints(model, t, base, B, X0, Xg_p, feet, mu=mu, margin=margin, clearance=clearance)
     if warm_start is None:  # b_0 starts with the feasible acceleration at rest nearest zero
@@ -104,30 +138,21 @@ def plan_feasible_reconfiguration(
     else:
         c0 = np.ravel(warm_start).astype(float)
     g0 = problem.values(c0)
-    c = c0
-    if g0.min() < 0:
-        # max s - w |c|^2 subject to g(c) >= s, s <= 0: the least violation first, then the least change.
-        # SLSQP sees c / kappa, kappa = (2 w)^-1/2, so the objective's Hessian is the identity its
-        # quasi-Newton matrix starts from (with c itself it starts 5000x too stiff and creeps: 60 steps)
-        n, w = c0.size, 1e-4
-        kappa = (2 * w) ** -0.5
-
-        def ineq(x: NDArray[np.float64]) -> NDArray[np.float64]:
-            return problem.values(kappa * x[:-1]) - x[-1]
-
-        def ineq_jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
-            Jc = kappa * problem.jacobian(kappa * x[:-1])
-            return np.concatenate([Jc, -np.ones((len(Jc), 1))], axis=1)
-
-        res = minimize(
-            lambda x: float(-x[-1] + 0.5 * x[:-1] @ x[:-1]), np.r_[c0 / kappa, g0.min()],
-            jac=lambda x: np.r_[x[:-1], -1.0], method="SLSQP",
-            bounds=[(None, None)] * n + [(None, 0.0)],
-            constraints=[{"type": "ineq", "fun": ineq, "jac": ineq_jac}],
-            options={"maxiter": max_iterations, "ftol": 1e-9},
-        )
-        c = kappa * res.x[:-1]
-        log.debug("feasible reference: %s after %d iterations", res.message, res.nit)
+    c, least = c0, float(g0.min())
+    if least < 0:
+        # the scaled problem first (fast); if its answer is not accepted (or it strays where a pose
+        # cannot be projected), SLSQP on c itself (slow, small steps); the least violation is kept
+        for kappa in (_KAPPA, 1.0):
+            try:
+                ck = _least_violation(problem, c0, float(g0.min()), kappa, max_iterations)
+                gk = float(problem.values(ck).min())
+            except DoubleSupportError as e:
+                log.debug("feasible reference: SLSQP (kappa %g) stopped: %s", kappa, e)
+                continue
+            if gk > least:
+                c, least = ck, gk
+            if least >= -0.1:
+                break
     g = problem.values(c)
     nf = 2 * samples
     fm, cl = float(margin * (g[:nf].min() + 1)), float(clearance * (g[nf:].min() + 1))

@@ -20,6 +20,10 @@ b_0''(0) > 0) in the five joint angles; c (5, K) solves (SLSQP, from the feasibl
 (the least violation first, then the least change; accepted at s >= -0.1, 90 % of what was asked),
 the reactions F those of the reference's own inverse dynamics with the best internal force
 (:func:`~semiquad.walk.force_distribution.distribute`; the vertical ones do not depend on it).
+g and its exact Jacobian come from :mod:`semiquad.walk.lead_in` (all samples at once); SLSQP runs
+on c / kappa with kappa = (2 1e-4)^-1/2 (the objective's Hessian is then the identity its
+quasi-Newton matrix starts from: 6-25 steps instead of 50-60), and again on c itself if that answer
+is not accepted. The acceptance is checked on the final c at every sample.
 Units: t [s], lengths [m], angles [rad], forces [N].
 """
 

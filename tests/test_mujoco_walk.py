@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from semiquad.engine import EngineError, MujocoPlant, Push, walk_mujoco  # noqa: E402
 from semiquad.engine.mujoco_walk import start_state  # noqa: E402
-from semiquad.engine.robustness import draw_samples, perturbed_params, terrain_tiles  # noqa: E402
+from semiquad.engine.robustness import Sample, draw_samples, perturbed_params, terrain_tiles  # noqa: E402
 from semiquad.model.floating import FloatingModel  # noqa: E402
 from semiquad.walk import design_walk, simulate_walk  # noqa: E402
 
@@ -91,3 +93,53 @@ def test_robustness_samples_are_seeded_and_physical(semiquad_robot):
     tiles = terrain_tiles(a[0])
     assert tiles is not None and any(h != 0 for _, _, h in tiles)
     assert all(h == 0 for x0, x1, h in tiles if x0 <= 0.0 < x1)
+
+
+def test_a_sample_of_unit_factors_is_the_nominal_robot_and_walk(plan, semiquad_robot):
+    """All factors 1.0: the plant's parameters are the nominal ones bit for bit, so its MuJoCo walk is
+    the nominal walk exactly (the robustness study's mismatch path adds nothing of its own; and a
+    walk does not leave its double-support plans in the plan for the next walk to start from)."""
+    base = semiquad_robot.params
+    one = Sample(0, (1.0,) * 5, (1.0,) * 5, (1.0,) * 5, (1.0,) * 5, None, 0.0)
+    p = perturbed_params(base, one)
+    for name in ("l", "s", "m", "Iy", "Ia"):
+        assert np.array_equal(getattr(p, name), getattr(base, name)), name
+    assert p.content_hash() == base.content_hash()
+    nominal = walk_mujoco(plan, 1, record_dt=0.05)
+    same = walk_mujoco(plan, 1, robot_mismatch=p, record_dt=0.05)
+    assert (same.status, same.reason) == (nominal.status, nominal.reason)
+    assert np.array_equal(same.X, nominal.X)
+
+
+class _StopAfter(threading.Event):
+    """A cancel event that is set from the n-th look on (walk_mujoco looks every 0.1 s simulated)."""
+
+    def __init__(self, n: int):
+        super().__init__()
+        self.n = n
+
+    def is_set(self) -> bool:
+        self.n -= 1
+        return self.n < 0
+
+
+def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
+    """Every mass, inertia, COM distance and length e = 1e-4 off: the first 1.5 s of single support
+    stay near the nominal walk's and move away linearly in e (2e gives twice the deviation): the
+    mismatch path is smooth (the COM distances' convention, s from the link's end on the hind leg,
+    c = l - s, kept). The slow C1 rocking (its bowl is shallow) amplifies: ~20 rad per unit of e."""
+    base = semiquad_robot.params
+    nominal = walk_mujoco(plan, 1, record_dt=0.01, cancel=_StopAfter(15))
+    dev = []
+    for e in (1e-4, 2e-4):
+        f = (1 + e, 1 - e, 1 + e, 1 - e, 1 + e)
+        p = perturbed_params(base, Sample(0, f, f, f[::-1], f, None, 0.0))
+        np.testing.assert_allclose(p.com_distance, base.com_distance * np.array(f[::-1]), rtol=1e-12)
+        np.testing.assert_allclose(p.l, base.l * np.array(f), rtol=1e-15)
+        near = walk_mujoco(plan, 1, robot_mismatch=p, record_dt=0.01, cancel=_StopAfter(15))
+        assert near.status == "cancelled" and near.touchdowns == 0
+        k = min(len(near.t), len(nominal.t))
+        assert np.array_equal(near.t[:k], nominal.t[:k]) and near.t[k - 1] >= 1.4
+        dev.append(np.max(np.abs(near.X[:k] - nominal.X[:k])))
+    assert dev[0] < 5e-3
+    assert 1.6 < dev[1] / dev[0] < 2.4

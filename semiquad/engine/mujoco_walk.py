@@ -78,8 +78,10 @@ class _Stop(Exception):
 class _Walker:
     """The phase machine of one MuJoCo walk (module docstring)."""
 
-    def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int):
+    def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
+                 warm_starts: dict[int, NDArray[np.float64]]):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
+        self.warm = warm_starts
         self.steps: list[MujocoStep] = []
         self.n = 0
         self.touchdowns = 0  # touchdowns reached (a step whose double support failed counts too)
@@ -115,9 +117,9 @@ class _Walker:
         try:
             goal = holdable_start(p.cycle, nxt, feet)
             fr = plan_feasible_reconfiguration(
-                m, meas.X, goal, duration=p.ds_duration, mu=p.mu, warm_start=p.ds_warm_starts.get(nxt)
+                m, meas.X, goal, duration=p.ds_duration, mu=p.mu, warm_start=self.warm.get(nxt)
             )
-            p.ds_warm_starts[nxt] = fr.coefficients
+            self.warm[nxt] = fr.coefficients
             ds_plan = fr.plan
         except (DoubleSupportError, WalkError) as e:
             raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
@@ -245,6 +247,7 @@ def walk_mujoco(
     terrain: list[tuple[float, float, float]] | None = None,
     contact: ContactSettings | None = None,
     record_dt: float = 0.01,
+    warm_starts: dict[int, NDArray[np.float64]] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -260,6 +263,12 @@ def walk_mujoco(
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].
         contact: MuJoCo contact settings; record_dt: spacing of the time series [s].
+        warm_starts: per gait step, the double support plans' lead-in coefficients to start from
+            (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), updated in place;
+            None: a copy of ``plan.ds_warm_starts``, left as it was, so that the walk depends only on
+            its arguments (SLSQP's result depends on its start: a walk that wrote its plans back
+            into the plan would change every later walk of that plan, e.g. a robustness sample's
+            result would depend on the samples its worker ran before).
         progress: ``progress(fraction, message)`` once per step; cancel: looked at every 0.1 s of
             simulated time: the walk ends with status 'cancelled' and the steps so far.
 
@@ -279,7 +288,7 @@ def walk_mujoco(
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)
-    w = _Walker(plan, plant, dt, int(steps))
+    w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts)
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
                     seed=int(seed), mismatch=robot_mismatch is not None, terrain=terrain is not None,
                     push=None if push is None else [push.t, push.impulse], timestep=plant.timestep)

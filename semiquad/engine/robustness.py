@@ -56,10 +56,16 @@ def draw_samples(n: int, *, size: float = 0.1, push: float = 0.0, terrain: float
 
 def perturbed_params(base: RobotParams, s: Sample) -> RobotParams:
     """The plant's robot of sample s: the COM distances are scaled as c_k (then written back as the
-    file's s in its own convention), the lengths after them (a COM stays inside its link)."""
+    file's s in its own convention), the lengths after them (a COM stays inside its link).
+
+    For a link whose file measures s from its end (c = l - s), s' = l' - c' is formed as
+    s + (l' - l) - (f - 1) c, so factors of exactly 1 give back the file's s bit for bit (l - (l - s)
+    can round away from s)."""
     l = base.l * np.array(s.l)
-    c = np.minimum(base.com_distance * np.array(s.com), l)
-    sv = np.where(np.array(base.s_from_end), l - c, c)
+    fc = np.array(s.com)
+    c = np.minimum(base.com_distance * fc, l)
+    s_end = np.where(c < l, base.s + (l - base.l) - (fc - 1.0) * base.com_distance, 0.0)
+    sv = np.where(np.array(base.s_from_end), s_end, c)
     return dataclasses.replace(
         base, l=frozen_array(l), s=frozen_array(sv), m=frozen_array(base.m * np.array(s.m)),
         Iy=frozen_array(base.Iy * np.array(s.Iy)), source=f"{base.source} (robustness sample {s.seed})",

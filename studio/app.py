@@ -32,7 +32,7 @@ from studio.input_guard import guard_gui_updates
 from studio.optimize_panel import OptimizePanel
 from studio.origin import format_url, guarded_server, policy_for
 from studio.page import PageHooks
-from studio.pipeline import FastResult
+from studio.pipeline import FastResult, SegmentCache
 from studio.playback import Playback
 from studio.publishing import ResultPublishing
 from studio.recording_panel import RecordingPanel
@@ -92,7 +92,10 @@ class Studio(ResultPublishing):
         self._sync = threading.local()
         self.good: FastResult | None = None
         self._bases: dict[str, Any] = {}  # the good result's charts without the cursor
+        self._segments = SegmentCache()  # segments the fast worker may reuse (a memo, not state)
+        self._sent: dict[str, Any] = {}  # each chart's last update sent to the page
         self.neighbours: dict | None = None
+        self._nb_key: tuple | None = None
         self.control: controller.ControllerResult | None = None
         self.stale = False
         self.status: tuple[str, str] = ("computing ...", "busy")

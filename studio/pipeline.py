@@ -21,6 +21,7 @@ from semiquad.model.robot import Robot
 from semiquad.vhc.gait import GaitResult, compute_gait
 from semiquad.vhc.portrait import OrbitCurve, orbit_family
 from semiquad.vhc.reduced import Equilibrium, coefficients
+from semiquad.vhc.segment_reuse import SegmentCache
 from studio.design import Design
 
 NEIGHBOURS = 4  # neighbouring orbits per set in the phase portrait
@@ -77,12 +78,14 @@ def check_result(result: GaitResult) -> None:
                 f"{abs(s.swing.theta_end - s.swing.theta0):.2e} rad from its end)")
 
 
-def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161, samples: int = 81) -> FastResult:
+def compute_fast(robot: Robot, design: Design, revision: int, *, grid: int = 161, samples: int = 81,
+                 cache: SegmentCache | None = None) -> FastResult:
     """The fast part of a recompute (raises SemiQuadError with a diagnosis); ``samples`` per segment
-    (the time quadrature keeps its accuracy; 81 points are more than the plots show)."""
+    (the time quadrature keeps its accuracy; 81 points are more than the plots show). With a
+    ``cache``, segments an edit does not touch and mirrored ones are reused (:mod:`semiquad.vhc.segment_reuse`)."""
     tic = time.perf_counter()
     gait = design.to_gait()
-    result = compute_gait(robot, gait, samples=samples)
+    result = compute_gait(robot, gait, samples=samples, cache=cache)
     check_result(result)
     lo, hi = theta_range(result)
     th = np.linspace(lo, hi, grid)
@@ -126,6 +129,13 @@ def neighbour_starts(result: GaitResult, name: str) -> NDArray[np.float64]:
     return np.sort(np.r_[th0 - k, th0 + k])
 
 
+def neighbour_key(fast: FastResult) -> tuple:
+    """What :func:`compute_neighbours` depends on besides the robot: each front set and its starts
+    (equal keys: the same orbits)."""
+    g = fast.gait
+    return tuple((name, g.gait.sets[name], tuple(neighbour_starts(g, name).tolist())) for name in front_sets(g))
+
+
 def compute_neighbours(robot: Robot, fast: FastResult, *, cancel: threading.Event | None = None
                        ) -> dict[str, list[OrbitCurve]]:
     """Neighbouring closed orbits of each front-step set; stops early (returns what it has) once
@@ -141,4 +151,5 @@ def compute_neighbours(robot: Robot, fast: FastResult, *, cancel: threading.Even
     return out
 
 
-__all__ = ["FastResult", "SemiQuadError", "compute_fast", "compute_neighbours", "front_sets", "theta_range"]
+__all__ = ["FastResult", "SegmentCache", "SemiQuadError", "compute_fast", "compute_neighbours", "front_sets",
+           "neighbour_key", "theta_range"]

@@ -8,6 +8,7 @@ NaN outside the branch. A vertical switching surface theta = theta_s is two grid
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -251,8 +252,14 @@ def coefficient(fast: FastResult, which: int) -> PlotData:
 DECIMATE = 2  # every 2nd sample of each segment (and its last): less to send on every edit
 
 
+@functools.lru_cache(maxsize=16)
 def _keep(k: int) -> NDArray[np.int64]:
-    return np.unique(np.r_[np.arange(0, k, DECIMATE), k - 1])
+    """Every DECIMATE-th index of k samples and the last one (cached; read-only)."""
+    idx = np.arange(0, k, DECIMATE)
+    if k and idx[-1] != k - 1:
+        idx = np.r_[idx, k - 1]
+    idx.setflags(write=False)
+    return idx
 
 
 def _time(fast: FastResult) -> NDArray[np.float64]:
@@ -262,6 +269,15 @@ def _time(fast: FastResult) -> NDArray[np.float64]:
 def _stack(fast: FastResult, f) -> NDArray[np.float64]:
     return np.concatenate([np.asarray(f(s.profile), dtype=float)[_keep(len(s.profile.t))]
                            for s in fast.gait.segments])
+
+
+def same_plot(a: PlotData, b: PlotData) -> bool:
+    """Whether two chart updates would draw the same (data equal, NaN where NaN; same series, scales)."""
+    if a is b:
+        return True
+    if len(a.data) != len(b.data) or a.series != b.series or a.scales != b.scales:
+        return False
+    return all(x.shape == y.shape and np.array_equal(x, y, equal_nan=True) for x, y in zip(a.data, b.data))
 
 
 def forces(fast: FastResult) -> PlotData:

@@ -23,7 +23,7 @@ from semiquad.model.robot import Robot
 from semiquad.progress import Cancelled
 from studio import controller, panels, plot_extras, plots
 from studio.design import Design
-from studio.pipeline import FastResult, compute_fast, compute_neighbours
+from studio.pipeline import FastResult, SegmentCache, compute_fast, compute_neighbours, neighbour_key
 from studio.playback import Playback
 from studio.scene import RobotScene
 from studio.state import StudioState
@@ -61,6 +61,9 @@ class ResultPublishing:
     _closed: threading.Event
     _controller_reason: str | None
     _bases: dict[str, plots.PlotData]  # the good result's charts without the cursor
+    _segments: SegmentCache  # the fast worker's reusable gait segments
+    _sent: dict[str, plots.PlotData]  # what each chart in the page shows (cursor included)
+    _nb_key: tuple | None  # what the neighbouring orbits on screen were computed for
 
     def _set_status(self, message: str, kind: str) -> None:
         raise NotImplementedError
@@ -68,7 +71,7 @@ class ResultPublishing:
     def _run_fast(self, job: tuple[Design, int], token: Token) -> None:
         design, rev = job
         try:
-            fast = compute_fast(self.robot, design, rev)
+            fast = compute_fast(self.robot, design, rev, cache=self._segments)
         except SemiQuadError as e:
             if token.current():
                 self._publish_failure(str(e), rev)
@@ -85,10 +88,13 @@ class ResultPublishing:
         with self._lock:
             if not token.current():
                 return
-            self.good, self.neighbours, self.control = fast, None, None
+            key = neighbour_key(fast)
+            nb = self.neighbours if self.neighbours is not None and key == self._nb_key else None
+            self.good, self.neighbours, self.control = fast, nb, None
+            self._nb_key = key if nb is not None else None
             self.stale, self.failure = False, None
             res = fast.gait
-            self._bases = {"portrait": plots.portrait(fast), **plots.time_plots(fast)}
+            self._bases = {"portrait": plots.portrait(fast, nb), **plots.time_plots(fast)}
             with self.server.atomic():
                 self._show_charts(self.playback.gait_time())
                 self.gui_plots.feasibility.content = panels.feasibility_html(list(res.report.checks), stale=False)
@@ -163,7 +169,12 @@ class ResultPublishing:
                 self._set_chart(name, plot_extras.fixed(pd))
 
     def _set_chart(self, name: str, pd: plots.PlotData) -> None:
+        """Send a chart's update, unless the page already shows exactly that (lock held)."""
+        last = self._sent.get(name)
+        if last is not None and plots.same_plot(last, pd):
+            return
         panels.set_chart(self.gui_plots.charts[name], pd)
+        self._sent[name] = pd
 
     def _run_slow(self, fast: FastResult, token: Token) -> None:
         def current() -> bool:
@@ -175,19 +186,21 @@ class ResultPublishing:
                 if what is not None:
                     self._busy(what)
 
-        self._busy("background: neighbouring orbits for the phase portrait ...")
-
-        try:
-            nb = compute_neighbours(self.robot, fast, cancel=token.cancel)
-        except SemiQuadError as e:
-            log.info("neighbouring orbits: %s", e)
-            nb = {}
         with self._lock:
-            if not current():
-                return
-            self.neighbours = nb
-            self._bases["portrait"] = plots.portrait(fast, nb)
-            self._show_charts(self.playback.gait_time(), only="portrait")
+            have = self.neighbours is not None and self.good is fast  # the same orbits as before the edit
+        if not have:
+            self._busy("background: neighbouring orbits for the phase portrait ...")
+            try:
+                nb = compute_neighbours(self.robot, fast, cancel=token.cancel)
+            except SemiQuadError as e:
+                log.info("neighbouring orbits: %s", e)
+                nb = {}
+            with self._lock:
+                if not current():
+                    return
+                self.neighbours, self._nb_key = nb, neighbour_key(fast)
+                self._bases["portrait"] = plots.portrait(fast, nb)
+                self._show_charts(self.playback.gait_time(), only="portrait")
         reason = self._controller_reason
         progress(35.0, None if reason is None else "")
         ctrl = None

@@ -39,6 +39,7 @@ from semiquad.vhc.feasibility import (
 )
 from semiquad.vhc.profile import MotionProfile, profile
 from semiquad.vhc.reduced import HalfSwing, ReducedDynamicsError, half_swing
+from semiquad.vhc.segment_reuse import SegmentCache, mirrored_profile, mirrored_swing, mirrors_back, segment_key
 
 Until = Literal["turning", "theta", "touchdown"]
 StepKind = Literal["balanced", "leap"]
@@ -167,8 +168,13 @@ class GaitResult:
         return (P[::-1] if stance_front else P) + [foot, 0.0]
 
 
-def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float = 0.6) -> GaitResult:
+def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float = 0.6,
+                 cache: SegmentCache | None = None) -> GaitResult:
     """Run every segment of a gait: timings, profiles, feasibility, step lengths.
+
+    With a ``cache`` (:class:`~semiquad.vhc.segment_reuse.SegmentCache`) segments whose inputs are
+    unchanged since an earlier call are reused, and on a front-back symmetric robot a hind-step
+    segment that is a front segment mirrored and run backwards is mapped from it instead of solved.
 
     A segment ending at theta = theta_s whose orbit never reaches theta_s (it turns, lands or leaves
     the searched range first) ends where its orbit does and fails the check "switching surface
@@ -183,8 +189,10 @@ def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float 
     checks = FeasibilityReport(())
     t = 0.0
     prev: SegmentResult | None = None
+    unshifted: list[MotionProfile] = []
+    params = (robot.params.vector(), hind_robot.params.vector()) if cache is not None else None
     for i, seg in enumerate(gait.segments):
-        cs = gait.constraint_set(seg)
+        cs = gait.constraint_set(seg) if cache is None or not seg.mirrored else cache.mirror(gait.sets[seg.set])
         model = robot if not seg.mirrored else hind_robot
         where = f"segment {i} ({cs.name or seg.set})"
         if seg.start_theta is not None:
@@ -196,19 +204,41 @@ def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float 
                 th0, dth0 = math.pi - th_end, 0.0  # impact stops the motion; double support mirrors
             else:
                 th0, dth0 = th_end, float(prev.swing.dtheta[-1])
-        try:
-            sw = half_swing(
-                model, cs, th0, dth0, search=search, samples=samples,
-                theta_switch=seg.theta_switch if seg.until == "theta" else None,
-                stop_at_touchdown=seg.until == "touchdown",
-            )
-        except ReducedDynamicsError as e:
-            raise ReducedDynamicsError(f"{where}: {e}") from None
-        if seg.until == "turning" and sw.end != "turning":
-            raise ReducedDynamicsError(
-                f"{where}: no turning point within {search} rad of theta = {th0:.4f} rad (no oscillation)"
-            )
-        prof = profile(model, cs, sw, name=cs.name or seg.set)
+        reused = None
+        if cache is not None and params is not None:
+            key = segment_key(params[int(seg.mirrored)], cs, cs.name or seg.set, th0, dth0,
+                              seg.until, seg.theta_switch if seg.until == "theta" else None, samples, search)
+            reused = cache.get(key)
+            if reused is not None:
+                cache.hits += 1
+            elif seg.mirrored and case == "mirror":
+                front = next((k for k, r in enumerate(results) if not r.segment.mirrored and r.segment.set == seg.set
+                              and mirrors_back(r.swing, th0, dth0, seg.until, search)), None)
+                if front is not None:
+                    msw = mirrored_swing(results[front].swing)
+                    reused = (msw, mirrored_profile(unshifted[front], msw, cs.name or seg.set))
+                    cache.mirrored += 1
+                    cache.put(key, reused)
+        if reused is not None:
+            sw, prof = reused
+        else:
+            try:
+                sw = half_swing(
+                    model, cs, th0, dth0, search=search, samples=samples,
+                    theta_switch=seg.theta_switch if seg.until == "theta" else None,
+                    stop_at_touchdown=seg.until == "touchdown",
+                )
+            except ReducedDynamicsError as e:
+                raise ReducedDynamicsError(f"{where}: {e}") from None
+            if seg.until == "turning" and sw.end != "turning":
+                raise ReducedDynamicsError(
+                    f"{where}: no turning point within {search} rad of theta = {th0:.4f} rad (no oscillation)"
+                )
+            prof = profile(model, cs, sw, name=cs.name or seg.set)
+            if cache is not None:
+                cache.misses += 1
+                cache.put(key, (sw, prof))
+        unshifted.append(prof)
         prof = _shift(prof, t)
         rep = check_profile(prof, model.params.limits, mu=gait.mu, where=where)
         if seg.until == "theta" and sw.end != "switch":

@@ -1,0 +1,75 @@
+"""The studio re-sends only the charts whose data changed (issue 14): messages counted as viser
+queues them for the page."""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections import Counter
+
+import pytest
+
+import semiquad as sq
+from semiquad.vhc.gaitfile import load_gait
+from studio.app import Studio
+
+TIMEOUT = 120.0
+
+
+@pytest.fixture(scope="module")
+def studio():
+    s = Studio(sq.Robot.load(), load_gait(), port=0, autosave=None, coalesce=0.0, with_controller=False)
+    assert s.wait_idle(TIMEOUT)
+    yield s
+    s.close()
+
+
+@contextlib.contextmanager
+def chart_messages(s: Studio):
+    """Counts of the chart updates (by chart name) queued for the page while the block runs."""
+    api = s.server.gui._websock_interface
+    names = {h._impl.uuid: name for name, h in s.gui_plots.charts.items()}
+    sent: Counter[str] = Counter()
+    lock = threading.Lock()
+    original = api.queue_message
+
+    def spy(message):
+        uuid = getattr(message, "uuid", None)
+        if uuid in names and hasattr(message, "updates"):
+            with lock:
+                sent[names[uuid]] += 1
+        return original(message)
+
+    api.queue_message = spy
+    try:
+        yield sent
+    finally:
+        api.queue_message = original
+
+
+def edit(s: Studio, key: str, value) -> None:
+    s.edit(key, value)
+    assert s.wait_idle(TIMEOUT)
+    assert s.published == s.state.revision and not s.stale
+
+
+def test_an_edit_that_changes_no_chart_sends_none(studio):
+    before = studio.good
+    with chart_messages(studio) as sent:
+        edit(studio, "Q", 2.0 * studio.state.design.Q)  # the controller's weight: no fast chart changes
+    assert studio.good is not before  # it was recomputed and published ...
+    assert sum(sent.values()) == 0, sent  # ... and nothing went to the page
+
+
+def test_mu_resends_only_the_friction_chart(studio):
+    with chart_messages(studio) as sent:
+        edit(studio, "mu", studio.state.design.mu + 0.05)
+    assert set(sent) == {"friction"}, sent
+
+
+def test_a_set_edit_resends_what_depends_on_it(studio):
+    key = "C1.phi0.0"
+    with chart_messages(studio) as sent:
+        edit(studio, key, studio.state.design.value(key) + 0.002)
+    assert {"portrait", "alpha", "beta", "gamma", "forces", "friction", "torques", "swing"} <= set(sent), sent
+    assert "convergence" not in sent

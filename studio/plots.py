@@ -123,20 +123,23 @@ def field_arrows(fast: FastResult, lo: float, hi: float, ymax: float) -> NDArray
         return np.zeros((0, 2, 2))
     xr, yr = hi - lo, 2.0 * ymax
     nx, ny = FIELD_GRID
-    out = []
-    for th in lo + xr * (np.arange(nx) + 0.5) / nx:
-        a, b, g = (float(np.interp(th, fast.theta, c)) for c in abg[:3])
-        if not all(map(np.isfinite, (a, b, g))) or abs(a) < 1e-12:
-            continue
-        for dth in ymax * np.linspace(-0.8, 0.8, ny):
-            u, v = dth / xr, -(b * dth * dth + g) / a / yr  # per unit of each axis
-            n = float(np.hypot(u, v))
-            if not np.isfinite(n) or n == 0:
-                continue
-            u, v = 0.05 * u / n, 0.05 * v / n
-            u = u if abs(u) > 1e-4 else 1e-4
-            out.append(((th - 0.5 * u * xr, dth - 0.5 * v * yr), (th + 0.5 * u * xr, dth + 0.5 * v * yr)))
-    return np.asarray(out, dtype=float).reshape(-1, 2, 2)
+    th = lo + xr * (np.arange(nx) + 0.5) / nx
+    a, b, g = (np.interp(th, fast.theta, c) for c in abg[:3])
+    ok = np.isfinite(a) & np.isfinite(b) & np.isfinite(g) & (np.abs(a) >= 1e-12)
+    th, a, b, g = th[ok], a[ok], b[ok], g[ok]
+    dth = np.broadcast_to(ymax * np.linspace(-0.8, 0.8, ny), (len(th), ny))
+    thg = np.broadcast_to(th[:, None], dth.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = dth / xr  # per unit of each axis
+        v = -(b[:, None] * dth * dth + g[:, None]) / a[:, None] / yr
+        n = np.hypot(u, v)
+        keep = np.isfinite(n) & (n != 0)
+        u, v = 0.05 * u / n, 0.05 * v / n
+    u = np.where(np.abs(u) > 1e-4, u, 1e-4)
+    thg, dth, u, v = thg[keep], dth[keep], u[keep], v[keep]
+    tail = np.stack([thg - 0.5 * u * xr, dth - 0.5 * v * yr], axis=-1)
+    head = np.stack([thg + 0.5 * u * xr, dth + 0.5 * v * yr], axis=-1)
+    return np.stack([tail, head], axis=1).astype(float).reshape(-1, 2, 2)
 
 
 def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = None) -> PlotData:

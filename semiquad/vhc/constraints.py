@@ -161,10 +161,13 @@ def _pad(rows) -> NDArray[np.float64]:
 
 
 def _polyval(c: NDArray[np.float64], theta) -> NDArray[np.float64]:
+    """Every row of c (highest power first) at theta, shape theta.shape + (rows,), by Horner."""
     t = np.asarray(theta, dtype=float)
-    out = np.broadcast_to(c[:, 0], t.shape + (c.shape[0],)).copy()
+    if c.shape[1] == 1:
+        return np.broadcast_to(c[:, 0], t.shape + (c.shape[0],)).copy()
     tt = t[..., None]
-    for k in range(1, c.shape[1]):
+    out = c[:, 0] * tt + c[:, 1]
+    for k in range(2, c.shape[1]):
         out = out * tt + c[:, k]
     return out
 

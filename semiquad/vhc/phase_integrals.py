@@ -43,6 +43,42 @@ class _Antiderivative:
         return ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
                 + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
 
+    def solve(self, y: float, lo: float, hi: float) -> float:
+        """The x in [lo, hi] where the interpolant equals y, given it crosses y there (bracketed
+        Newton on the cubic pieces in plain floats, to the last bits of x)."""
+        x0, h, G, f = self.x0, self.h, self.nodes, self.f
+        last = G.size - 2
+
+        def g(x: float) -> tuple[float, float]:  # value - y and slope at x
+            u = (x - x0) / h
+            i = min(max(int(math.floor(u)), 0), last)
+            s = u - i
+            s2, s3 = s * s, s * s * s
+            v = ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
+                 + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
+            d = ((6 * s2 - 6 * s) * (G[i] - G[i + 1]) / h + (3 * s2 - 4 * s + 1) * f[i] + (3 * s2 - 2 * s) * f[i + 1])
+            return float(v) - y, float(d)
+
+        a, b = (lo, hi) if lo < hi else (hi, lo)
+        ga, _ = g(a)
+        x = 0.5 * (a + b)
+        for _ in range(100):
+            gx, dx = g(x)
+            if gx == 0.0:
+                return x
+            if (gx < 0) == (ga < 0):
+                a, ga = x, gx
+            else:
+                b = x
+            step = gx / dx if dx != 0 else math.inf
+            nx = x - step
+            if not (a < nx < b):  # outside the bracket: bisect
+                nx = 0.5 * (a + b)
+            if abs(nx - x) <= 4e-16 * max(1.0, abs(x)) or b - a <= 4e-16 * max(1.0, abs(x)):
+                return nx
+            x = nx
+        return x
+
 
 class PhaseIntegrals:
     """A(theta) and F(theta) = int exp(A) b on an interval (:class:`_Antiderivative`, error O(step^4)).
@@ -85,10 +121,15 @@ class PhaseIntegrals:
         F = _Antiderivative(th, e, de)
         F0 = F(self.theta0)
         self._F = lambda t: F(t) - F0
+        self._Fraw, self._F0 = F, float(F0)
 
     def singular_ahead(self, direction: int) -> float | None:
         """Where alpha vanishes next when moving in ``direction`` (+1 / -1), if inside the interval."""
         return self.singular_above if direction > 0 else self.singular_below
+
+    def zero_of_Y(self, lo: float, hi: float, Y0: float = 0.0) -> float:
+        """Where Y(theta; Y0) = 0 in [lo, hi], given Y changes sign there: the zero of Y0 + F (exp(-A) > 0)."""
+        return self._Fraw.solve(self._F0 - Y0, lo, hi)
 
     def A(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
         return self._A(np.asarray(theta, dtype=float))

@@ -14,8 +14,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
-
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.phase_integrals import PhaseIntegrals
@@ -104,8 +102,7 @@ def half_swing(
     # first sign change of Y after the start: the turning point
     if neg.size:
         k = int(neg[0]) + 1
-        theta_end = (brentq(lambda t: float(pint.Y(t, Y0)), grid[k - 1], grid[k], xtol=1e-15, rtol=8.9e-16)
-                     if Yg[k] < 0 else float(grid[k]))
+        theta_end = pint.zero_of_Y(float(grid[k - 1]), float(grid[k]), Y0) if Yg[k] < 0 else float(grid[k])
         end = "turning"
     singular = pint.singular_ahead(direction)
     if singular is not None and end != "turning":
@@ -205,6 +202,8 @@ def _touchdown_theta(robot, cs, grid, theta_end, direction):
     above = y > 1e-9
     for k in range(1, len(sel)):
         if above[k - 1] and y[k] <= 0:
+            from scipy.optimize import brentq  # here: scipy.optimize costs 0.35 s to import
+
             f = lambda t: float(robot.swing_foot(cs.q(t))[1])  # noqa: E731
             return float(brentq(f, sel[k - 1], sel[k])) if y[k] < 0 else float(sel[k])
     return None

@@ -14,6 +14,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.phase_integrals import PhaseIntegrals

@@ -29,18 +29,12 @@ from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
 from studio.host import Upload
 from studio.input_guard import guard_gui_updates
-from studio.optimize_panel import OptimizePanel
 from studio.origin import format_url, guarded_server, policy_for
 from studio.page import PageHooks
 from studio.pipeline import FastResult, SegmentCache
-from studio.playback import Playback
 from studio.publishing import ResultPublishing
-from studio.recording_panel import RecordingPanel
-from studio.scene import RobotScene
 from studio.state import Session, StudioState, read_session
 from studio.structure import StructureButtons
-from studio.sweep_panel import SweepPanel
-from studio.walk_panel import WalkPanel
 from studio.worker import LatestWorker
 
 log = logging.getLogger(__name__)
@@ -92,8 +86,7 @@ class Studio(ResultPublishing):
         self._sync = threading.local()
         self.good: FastResult | None = None
         self._bases: dict[str, Any] = {}  # the good result's charts without the cursor
-        self._segments = SegmentCache()  # segments the fast worker may reuse (a memo, not state)
-        self._sent: dict[str, Any] = {}  # each chart's last update sent to the page
+        self._segments, self._sent = SegmentCache(), {}  # reusable gait segments (a memo); charts as sent
         self.neighbours: dict | None = None
         self._nb_key: tuple | None = None
         self.control: controller.ControllerResult | None = None
@@ -106,14 +99,16 @@ class Studio(ResultPublishing):
         self.timings: list[float] = []  # [s] edit to fast publish
         self._submitted_at: dict[int, float] = {}
         self._closed = threading.Event()
-        self._controller_reason = controller.unavailable_reason() if with_controller else \
-            "controller disabled for this session"
 
         # the workers exist before anything can reach the server; edits wait for _ready
         self.fast = LatestWorker(self._run_fast, name="studio-fast")
         self.slow = LatestWorker(self._run_slow, name="studio-background")
         with guarded_server(policy_for(host, allowed_origins)):
             self.server = viser.ViserServer(host=host, port=port, label="SemiQuad Studio", verbose=False)
+        # Served from here on; trimesh and scipy (synthesis, walk, control) load only now (issue 14)
+        from studio.scene import RobotScene
+        off = "controller disabled for this session"
+        self._controller_reason = controller.unavailable_reason() if with_controller else off
         guard_gui_updates(self.server, lambda msg: self._set_status(msg, "error"))
         self.page = PageHooks(self.server, MAX_UPLOAD, on_refused=lambda msg: self.files.show(msg, "error"))
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
@@ -246,6 +241,11 @@ class Studio(ResultPublishing):
     # --- GUI ---------------------------------------------------------------------------------------
 
     def _build_gui(self, design: Design) -> None:
+        from studio.optimize_panel import OptimizePanel  # here: these import scipy (see __init__)
+        from studio.playback import Playback
+        from studio.recording_panel import RecordingPanel
+        from studio.sweep_panel import SweepPanel
+        from studio.walk_panel import WalkPanel
         gui = self.server.gui
         self.gui_status = panels.build_status(gui)
         self.gui_history = panels.build_history(gui)

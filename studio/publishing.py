@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
@@ -24,10 +24,12 @@ from semiquad.progress import Cancelled
 from studio import controller, panels, plot_extras, plots
 from studio.design import Design
 from studio.pipeline import FastResult, SegmentCache, compute_fast, compute_neighbours, neighbour_key
-from studio.playback import Playback
-from studio.scene import RobotScene
 from studio.state import StudioState
 from studio.worker import LatestWorker, Token
+
+if TYPE_CHECKING:
+    from studio.playback import Playback
+    from studio.scene import RobotScene
 
 log = logging.getLogger(__name__)
 TIME_CHARTS = ("forces", "friction", "torques", "swing")  # charts against the gait's time: the 'now' line

@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from semiquad.cli import figures, identify, import_cmd, robustness, synthesis, walk
 from semiquad.errors import SemiQuadError
 
 
@@ -50,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="output file (default: standard output)")
     p.add_argument("--robot", help="robot TOML file (default: the shipped SemiQuad)")
     p.set_defaults(func=_cmd_export)
+    # here, not at import: the subcommands import scipy, and `semiquad.cli.args` (used by the studio's
+    # command, whose first page should not wait for scipy) imports this package first
+    from semiquad.cli import figures, identify, import_cmd, robustness, synthesis, walk
+
     for module in (figures, identify, import_cmd, robustness, synthesis, walk):
         module.register_cli(sub)
     return ap

@@ -11,7 +11,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
@@ -99,6 +98,8 @@ def integrate(
         eps = 1e-7
         dd = rhs(0.0, x0)[1]
         t0, x0 = eps, [x0[0] + 0.5 * dd * eps * eps, dd * eps]
+    from scipy.integrate import solve_ivp  # here: scipy.integrate costs ~1 s to import (the studio starts without it)
+
     sol = solve_ivp(rhs, (t0, t_max), x0, method="DOP853", rtol=rtol, atol=atol, events=evs,
                     max_step=max_step)
     if sol.status == -1:

@@ -29,16 +29,18 @@ import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import SupportsFloat, cast
+from typing import TYPE_CHECKING, SupportsFloat, cast
 
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
-from scipy.interpolate import CubicHermiteSpline
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.reduced import PhaseIntegrals, ReducedDynamicsError, coefficients, half_swing
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicHermiteSpline
 
 
 def _cubic_jet(sp: CubicHermiteSpline, s: NDArray[np.float64]):
@@ -287,6 +289,8 @@ def periodic_orbit(
     else:
         lo_m, hi_m = lo - margin, hi + margin
     integrals = PhaseIntegrals(robot, cs, theta0, lo_m, hi_m, step)
+    from scipy.interpolate import CubicHermiteSpline  # here: scipy loads with the first orbit, not at import
+
     ths = CubicHermiteSpline(t, th, dth)
     dths = CubicHermiteSpline(t, dth, ddth)
     orbit = Orbit(

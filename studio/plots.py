@@ -8,6 +8,7 @@ NaN outside the branch. A vertical switching surface theta = theta_s is two grid
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -122,20 +123,23 @@ def field_arrows(fast: FastResult, lo: float, hi: float, ymax: float) -> NDArray
         return np.zeros((0, 2, 2))
     xr, yr = hi - lo, 2.0 * ymax
     nx, ny = FIELD_GRID
-    out = []
-    for th in lo + xr * (np.arange(nx) + 0.5) / nx:
-        a, b, g = (float(np.interp(th, fast.theta, c)) for c in abg[:3])
-        if not all(map(np.isfinite, (a, b, g))) or abs(a) < 1e-12:
-            continue
-        for dth in ymax * np.linspace(-0.8, 0.8, ny):
-            u, v = dth / xr, -(b * dth * dth + g) / a / yr  # per unit of each axis
-            n = float(np.hypot(u, v))
-            if not np.isfinite(n) or n == 0:
-                continue
-            u, v = 0.05 * u / n, 0.05 * v / n
-            u = u if abs(u) > 1e-4 else 1e-4
-            out.append(((th - 0.5 * u * xr, dth - 0.5 * v * yr), (th + 0.5 * u * xr, dth + 0.5 * v * yr)))
-    return np.asarray(out, dtype=float).reshape(-1, 2, 2)
+    th = lo + xr * (np.arange(nx) + 0.5) / nx
+    a, b, g = (np.interp(th, fast.theta, c) for c in abg[:3])
+    ok = np.isfinite(a) & np.isfinite(b) & np.isfinite(g) & (np.abs(a) >= 1e-12)
+    th, a, b, g = th[ok], a[ok], b[ok], g[ok]
+    dth = np.broadcast_to(ymax * np.linspace(-0.8, 0.8, ny), (len(th), ny))
+    thg = np.broadcast_to(th[:, None], dth.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = dth / xr  # per unit of each axis
+        v = -(b[:, None] * dth * dth + g[:, None]) / a[:, None] / yr
+        n = np.hypot(u, v)
+        keep = np.isfinite(n) & (n != 0)
+        u, v = 0.05 * u / n, 0.05 * v / n
+    u = np.where(np.abs(u) > 1e-4, u, 1e-4)
+    thg, dth, u, v = thg[keep], dth[keep], u[keep], v[keep]
+    tail = np.stack([thg - 0.5 * u * xr, dth - 0.5 * v * yr], axis=-1)
+    head = np.stack([thg + 0.5 * u * xr, dth + 0.5 * v * yr], axis=-1)
+    return np.stack([tail, head], axis=1).astype(float).reshape(-1, 2, 2)
 
 
 def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = None) -> PlotData:
@@ -251,8 +255,14 @@ def coefficient(fast: FastResult, which: int) -> PlotData:
 DECIMATE = 2  # every 2nd sample of each segment (and its last): less to send on every edit
 
 
+@functools.lru_cache(maxsize=16)
 def _keep(k: int) -> NDArray[np.int64]:
-    return np.unique(np.r_[np.arange(0, k, DECIMATE), k - 1])
+    """Every DECIMATE-th index of k samples and the last one (cached; read-only)."""
+    idx = np.arange(0, k, DECIMATE)
+    if k and idx[-1] != k - 1:
+        idx = np.r_[idx, k - 1]
+    idx.setflags(write=False)
+    return idx
 
 
 def _time(fast: FastResult) -> NDArray[np.float64]:
@@ -262,6 +272,15 @@ def _time(fast: FastResult) -> NDArray[np.float64]:
 def _stack(fast: FastResult, f) -> NDArray[np.float64]:
     return np.concatenate([np.asarray(f(s.profile), dtype=float)[_keep(len(s.profile.t))]
                            for s in fast.gait.segments])
+
+
+def same_plot(a: PlotData, b: PlotData) -> bool:
+    """Whether two chart updates would draw the same (data equal, NaN where NaN; same series, scales)."""
+    if a is b:
+        return True
+    if len(a.data) != len(b.data) or a.series != b.series or a.scales != b.scales:
+        return False
+    return all(x.shape == y.shape and np.array_equal(x, y, equal_nan=True) for x, y in zip(a.data, b.data))
 
 
 def forces(fast: FastResult) -> PlotData:

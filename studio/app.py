@@ -151,11 +151,9 @@ class Studio(ResultPublishing):
     def close(self) -> None:
         """Stop playback, the workers and the server."""
         self._closed.set()
-        self.playback.close()
-        self.sweep_panel.close()
-        self.optimize_panel.close()
-        self.recording_panel.close()
-        self.walk_panel.close()
+        for part in (self.playback, self.sweep_panel, self.optimize_panel, self.recording_panel, self.walk_panel,
+                     self.region_panel):
+            part.close()
         self.slow.cancel()
         self.fast.close()
         self.slow.close(timeout=2.0)  # a controller design in progress has no cancellation point
@@ -244,6 +242,7 @@ class Studio(ResultPublishing):
         from studio.optimize_panel import OptimizePanel  # here: these import scipy (see __init__)
         from studio.playback import Playback
         from studio.recording_panel import RecordingPanel
+        from studio.region_panel import RegionPanel
         from studio.sweep_panel import SweepPanel
         from studio.walk_panel import WalkPanel
         gui = self.server.gui
@@ -267,6 +266,7 @@ class Studio(ResultPublishing):
         with ctrl_tab:
             self.gui_ctrl = panels.build_controller(gui, design, self._on_edit)
         self.gui_ctrl.set_choice.on_update(lambda _e: self._rerun_controller())
+        self.region_panel = RegionPanel(self, ctrl_tab, self.gui_ctrl.set_choice)
         with play_tab:
             self.gui_play = panels.build_playback(gui)
         with files_tab:

@@ -108,3 +108,38 @@ def run_controller(robot: Robot, result: GaitResult, *, Q: float, R: float, pert
     return ControllerResult(cs.name or seg.segment.set, np.asarray(ctrl.riccati.multipliers), run.t,
                             np.linalg.norm(x, axis=1), run.I, np.linalg.norm(run.y, axis=1), run.q, robot,
                             run.summary)
+
+
+def run_region(result: GaitResult, *, Q: float, R: float, set_name: str | None = None, bisections: int = 3,
+               progress: Progress | None = None, cancel: threading.Event | None = None) -> str:
+    """The Control tab's region of attraction: per coordinate and sign, the largest offset from the chosen
+    set's rest point that converges (:func:`semiquad.control.region.joint_offset_limits`), for the
+    transverse controller (weights Q, R x default, as :func:`run_controller`) and for PD; a markdown
+    table. Minutes of work: progress per bisection, ``cancel`` looked at between them (raises
+    :class:`semiquad.progress.Cancelled`)."""
+    from semiquad.control.controller import Controller, design_controller
+    from semiquad.control.pd import ConstraintPD
+    from semiquad.control.region import joint_offset_limits
+    from semiquad.control.report import limits_markdown
+    from semiquad.control.riccati import transverse_weights
+    from semiquad.errors import SemiQuadError
+
+    segs = [s for s in result.segments if set_name is None or s.label == set_name]
+    if not segs:
+        raise SemiQuadError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
+    seg = segs[0]
+    Qm, Rm = transverse_weights(seg.robot.n)
+    report(progress, 0.02, f"designing the controller of {seg.label}")
+    ctrl = design_controller(seg.robot, seg.constraints, float(seg.swing.theta0), Q=Q * Qm, R=R * Rm, steps=200,
+                             samples=400)
+    tables = []
+    controllers: tuple[Controller, ...] = (ctrl, ConstraintPD(seg.robot, seg.constraints))
+    for k, c in enumerate(controllers):
+        check_cancel(cancel, "the region of attraction")
+        what = "transverse" if k == 0 else "PD"
+
+        def part(f: float, msg: str, k: int = k, what: str = what) -> None:
+            report(progress, 0.05 + 0.475 * (k + f), f"{what}: {msg}")
+
+        tables.append(joint_offset_limits(ctrl.orbit, c, bisections=bisections, cancel=cancel, progress=part))
+    return limits_markdown([f"{seg.label} transverse", f"{seg.label} PD"], tables)

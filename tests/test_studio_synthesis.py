@@ -314,3 +314,39 @@ def test_clicking_a_scene_cell_loads_its_design(fresh):
     assert fresh.state.design == d
     fresh.undo()
     assert fresh.state.design == before
+
+
+def test_region_of_attraction_of_the_chosen_set(fresh):
+    """The Control tab's table: the chosen set's transverse controller and PD, per coordinate and sign,
+    computed in the background with progress; q1 fails and q5 passes at 1.5 rad (the thesis's 'with
+    the exception of disturbances to the first link', docs/control.md), and a cancel keeps the table."""
+    rp = fresh.region_panel
+    rp.bisections = 0  # one batched run per controller: is the largest offset (1.5) converging?
+    seen = []
+    report = rp.task._on_progress
+    rp.task._on_progress = lambda f, m: (seen.append(f), report(f, m))
+    try:
+        assert rp.compute()
+        assert rp.task.wait(TIMEOUT)
+    finally:
+        rp.task._on_progress = report
+    assert seen and seen == sorted(seen) and seen[-1] > 0.9
+    md = rp.info.content
+    assert "**C1**" in md and "| offset | C1 transverse | C1 PD |" in md, md
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.split("|")[2:4]] for r in md.splitlines()
+            if r.startswith("| q") or r.startswith("| dq")}
+    assert list(rows) == [f"q{i}" for i in range(1, 6)] + [f"dq{i}" for i in range(1, 6)]
+    assert rows["q1"][0] == "+0 / -0" and rows["q5"][0] == "+1.5 / -1.5"
+    table = rp.markdown
+    assert rp.compute()
+    rp.task.cancel()
+    assert rp.task.wait(TIMEOUT)
+    assert rp.info.content.startswith("cancelled") and rp.markdown == table and table in rp.info.content
+
+
+def test_region_of_attraction_is_refused_without_a_gait(fresh, monkeypatch):
+    rp = fresh.region_panel
+    monkeypatch.setattr(fresh, "stale", True)
+    before = rp.info.content
+    assert not rp.compute()
+    assert rp.info.content.startswith("refused") and rp.info.content != before and not rp.task.running

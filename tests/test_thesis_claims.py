@@ -68,3 +68,20 @@ def test_shipped_weights_are_the_tuning_result(semiquad_robot):
     assert res.weights() == DEFAULT_WEIGHTS
     by_r = {c.r: c for c in res.candidates}
     assert not np.isfinite(by_r[0.3].score)  # a heavier input weight does not meet Figure 14
+
+
+def test_large_region_of_attraction_except_for_the_first_link(shipped):
+    """Section 6: 'a fairly large area-of-attraction. With the exception of disturbances to the first
+    link, q1 = theta, SemiQuad has an impressive capability to catch up with the periodic motion.'
+    Measured (docs/control.md's table, C1): no q1 offset of 0.19 rad of either sign converges, while
+    each of q2..q5 has an offset of at least 0.38 rad that does."""
+    from semiquad.control.region import converged_starts
+
+    o = shipped.orbit
+    n = o.cs.n
+    q_rest, dq_rest = o.state(0.0)
+    offsets = [(0, 0.19), (0, -0.19), (1, 1.5), (2, 0.38), (3, -0.75), (4, 1.5), (4, -1.5)]
+    q0 = np.array([q_rest + _offset(n, j, a) for j, a in offsets])
+    ok, dist = converged_starts(o, shipped, q0, np.broadcast_to(dq_rest, q0.shape), periods=4.0, tol=1e-2)
+    assert not ok[0] and not ok[1], dist[:2]
+    assert ok[2:].all(), dict(zip(offsets[2:], dist[2:]))

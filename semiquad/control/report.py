@@ -15,7 +15,7 @@ import numpy as np
 from semiquad.control.closed_loop import simulate, start_state
 from semiquad.control.controller import design_controller
 from semiquad.control.pd import ConstraintPD
-from semiquad.control.region import joint_offset_limits
+from semiquad.control.region import OffsetLimits, joint_offset_limits
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
 
@@ -51,8 +51,15 @@ def roa_text(robot: Robot | None = None, *, sets: tuple[str, ...] = ("C1", "C2")
             lim = joint_offset_limits(ctl.orbit, c, bisections=bisections, periods=periods)
             cols.append(f"{name} {'transverse' if c is ctl else 'PD'}")
             tables.append(lim)
-    head = "| offset | " + " | ".join(cols) + " |"
-    rows = [head, "|---" * (len(cols) + 1) + "|"]
+    return limits_markdown(cols, tables, periods=periods)
+
+
+def limits_markdown(columns: list[str], tables: list[OffsetLimits], *, periods: float = 4.0) -> str:
+    """Markdown table of :func:`~semiquad.control.region.joint_offset_limits` results: a row per coordinate,
+    a column per result (+largest converging positive offset / -largest negative one), and a note on
+    the resolution and the convergence test."""
+    head = "| offset | " + " | ".join(columns) + " |"
+    rows = [head, "|---" * (len(columns) + 1) + "|"]
     for i, lab in enumerate(tables[0].labels):
         cells = [f"+{t.positive[i]:.2g} / -{t.negative[i]:.2g}" for t in tables]
         rows.append(f"| {lab} | " + " | ".join(cells) + " |")

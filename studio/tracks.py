@@ -7,7 +7,8 @@ gives it from the link's end) from P_k (eq. 26); the stance foot is the lower fo
 a tie); the ground reaction is the total external force on the robot, F = M (c'' + g e_y) (Newton's
 law for the centre of mass; it equals the stance force in single support), with c'' by central
 differences on the (uneven) samples and capped at :data:`F_CAP` times the weight for drawing (an
-impact is an impulse, not a force).
+impact is an impulse, not a force). :func:`measured_track` takes an engine's measured contact
+forces instead (MuJoCo's), drawn at the feet's centre of pressure.
 """
 
 from __future__ import annotations
@@ -89,3 +90,25 @@ def make_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[np.f
     cap = F_CAP * M * params.g
     F = np.where(norm > cap, F * cap / np.maximum(norm, 1e-300), F)
     return WalkTrack(t, P, com, stance, F)
+
+
+def measured_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[np.float64],
+                   F_hind: NDArray[np.float64], F_front: NDArray[np.float64]) -> WalkTrack:
+    """A track whose ground reaction is measured (an engine's contact forces, (k, 2) each [N]) instead of
+    derived from the COM: the force drawn is F_hind + F_front, at the feet's centre of pressure
+    x = (Fy_h x_h + Fy_f x_f) / (Fy_h + Fy_f) (the hind foot alone, or the front foot alone, when only
+    one carries load; the lower foot when neither carries 1 N)."""
+    t = np.asarray(t, dtype=float)
+    P = np.asarray(points, dtype=float)
+    Fh, Ff = np.asarray(F_hind, dtype=float), np.asarray(F_front, dtype=float)
+    h, f = P[:, 0, :], P[:, -1, :]
+    wh, wf = np.maximum(Fh[:, 1], 0.0), np.maximum(Ff[:, 1], 0.0)
+    total = wh + wf
+    share = np.where(total > 1.0, wf / np.maximum(total, 1e-300), (f[:, 1] < h[:, 1]).astype(float))
+    stance = (1 - share)[:, None] * h + share[:, None] * f
+    F = Fh + Ff
+    M = float(np.sum(params.m))
+    norm = np.linalg.norm(F, axis=1, keepdims=True)
+    cap = F_CAP * M * params.g
+    F = np.where(norm > cap, F * cap / np.maximum(norm, 1e-300), F)
+    return WalkTrack(t, P, centre_of_mass(params, P), stance, F)

@@ -1,4 +1,4 @@
-"""The Walk tab (issue 8): walk the current gait on the full 7-DOF dynamics, play it, show each step.
+"""The Walk tab (issues 8, 15): walk the current gait on the full 7-DOF dynamics or in MuJoCo, play it, show each step.
 
 :func:`semiquad.walk.design_walk` (the hybrid controller of the whole cycle by default, or one per
 segment, ~2-4 s; kept for the design and controller it was made for) and
@@ -7,6 +7,11 @@ between segments when the task's cancel event is set (the library's progress/can
 :mod:`semiquad.progress`: it reports each step, a cancel waits for the running segment). The
 finished walk becomes the Play tab's "walk" source (the robot's world joint points resampled by
 time), a per-step table and chart, and a line on the controller (the hybrid cycle's multipliers).
+
+Engine "MuJoCo" (:func:`semiquad.engine.walk_mujoco`): the same controllers in MuJoCo's loop with
+compliant contacts, at 1 kHz, with optional sensor noise and a one-sample delay; phases switch on
+the measured contacts; the run ends 'ok', 'fell', 'slipped' or 'diverged' with the reason. It plays
+in the same scene, with MuJoCo's contact forces drawn at the feet's centre of pressure.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from semiquad import walk
 from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
-from studio.tracks import WalkTrack, make_track
+from studio.tracks import WalkTrack, make_track, measured_track
 
 __all__ = ["WalkPanel", "WalkTrack"]
 
@@ -37,6 +42,29 @@ def steps_markdown(res: walk.WalkResult) -> str:
     return f"**{len(res.steps)} step(s)**, status: {res.status}\n\n{head}\n" + "\n".join(rows)
 
 
+def mujoco_steps_markdown(res: Any) -> str:
+    """A MuJoCo walk's per-step numbers (:class:`semiquad.engine.records.MujocoWalkResult`) as markdown."""
+    head = ("| step | stance | single support [s] | step length [cm] (nominal) | slip [mm] | max abs Fx/Fy "
+            "| max torque [N m] | impact speed [mm/s] |\n|---|---|---|---|---|---|---|---|")
+    rows = [f"| {r.index + 1} | {r.stance} | {r.t_touchdown - r.t_start:.3f} "
+            f"| {100 * r.step_length:.2f} ({100 * r.nominal_step_length:.2f}) | {1e3 * r.stance_slip:.2f} "
+            f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.impact_speed:.1f} |" for r in res.steps]
+    return (f"**{len(res.steps)} step(s) in MuJoCo**, status: {res.status} ({res.reason}); "
+            f"{res.real_time_factor:.2g}x real time\n\n{head}\n" + "\n".join(rows))
+
+
+def mujoco_step_rows(res: Any, plan: walk.WalkPlan) -> list[dict]:
+    """The rows :func:`studio.plots.walk_steps` draws, from a MuJoCo walk (nominal single support from the gait)."""
+    out = []
+    for r in res.steps:
+        gs = r.index % len(plan.steps)
+        nominal = sum(plan.gait.segments[k].swing.duration for k in plan.steps[gs])
+        out.append({"step_length": r.step_length, "nominal_step_length": r.nominal_step_length,
+                    "single_support_time": r.t_touchdown - r.t_start, "nominal_single_support_time": nominal})
+    return out
+
+
+ENGINES = ("own 7-DOF model", "MuJoCo (compliant contacts)")
 CONTROLLERS = ("hybrid (whole cycle)", "per segment")
 CONTROLLER_KINDS: dict[str, Literal["hybrid", "segments"]] = {"hybrid (whole cycle)": "hybrid",
                                                                "per segment": "segments"}
@@ -64,15 +92,24 @@ class WalkPanel:
         self.track: WalkTrack | None = None
         self._plan: tuple[Any, walk.WalkPlan] | None = None  # (design, plan)
         self.simulate = walk.simulate_walk  # tests may swap in a smaller simulation
+        self.mujoco_result: Any = None  # the last MuJoCo walk (semiquad.engine.records.MujocoWalkResult)
+        self.simulate_mujoco: Callable[..., Any] | None = None  # semiquad.engine.walk_mujoco, imported on first use
         self.design = walk.design_walk
         gui = studio.server.gui
         with tab:
             gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
-                             "supports); about 5 s of computing per step. Play it in the Play tab (Show: walk).")
+                             "supports; 0.1-0.6 s of computing per step) or in MuJoCo (compliant contacts, "
+                             "control from measurements; about 1.8x real time). Play it in the Play tab "
+                             "(Show: walk).")
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0,
                                                max=0.05, step=0.001, initial_value=0.0)
             self.controller = gui.add_dropdown("controller", options=CONTROLLERS, initial_value=CONTROLLERS[0])
+            self.engine = gui.add_dropdown("engine", options=ENGINES, initial_value=ENGINES[0],
+                                           hint="MuJoCo: contacts, 1 kHz control from measurements (issue 15)")
+            self.noise = gui.add_slider("MuJoCo: sensor noise std [rad]", min=0.0, max=0.005, step=0.0005,
+                                        initial_value=0.0)
+            self.delay = gui.add_checkbox("MuJoCo: one-sample delay", False)
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
@@ -93,6 +130,8 @@ class WalkPanel:
             return False
         steps, eps = int(self.steps.value), float(self.perturbation.value)
         kind = CONTROLLER_KINDS[self.controller.value]
+        in_mujoco = self.engine.value == ENGINES[1]
+        noise, delay = float(self.noise.value), bool(self.delay.value)
         robot = self.studio.robot
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
         cached = self._plan
@@ -107,6 +146,14 @@ class WalkPanel:
                 self._plan = (key, plan)
             if cancel.is_set():
                 return None
+            if in_mujoco:
+                if self.simulate_mujoco is None:
+                    from semiquad.engine import walk_mujoco
+
+                    self.simulate_mujoco = walk_mujoco
+                mres = self.simulate_mujoco(plan, steps, noise=noise, delay=delay, cancel=cancel,
+                                            progress=lambda f, msg: progress(0.1 + 0.9 * f, f"MuJoCo: {msg}"))
+                return None if mres.status == "cancelled" else (mres, plan)
             q_off = None if offset is None else walk.lifting_offset(plan, offset)  # the foot rises
             res = self.simulate(plan, steps, q_offset=q_off, cancel=cancel,
                                 progress=lambda f, msg: progress(0.1 + 0.9 * f, msg))
@@ -114,7 +161,7 @@ class WalkPanel:
 
         self.progress.value, self.progress.visible = 0.0, True  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.stop.disabled = False
-        self.info.content = f"walking {steps} step(s) ..."
+        self.info.content = f"walking {steps} step(s){' in MuJoCo' if in_mujoco else ''} ..."
         self.task.start(job)
         return True
 
@@ -122,29 +169,51 @@ class WalkPanel:
         self.progress.value = 100.0 * fraction  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.info.content = f"walking: {message} ..."
 
-    def _on_done(self, out: tuple[walk.WalkResult, walk.WalkPlan] | None, cancelled: bool) -> None:
+    def _on_done(self, out: tuple[Any, walk.WalkPlan] | None, cancelled: bool) -> None:
         with self.studio.server.atomic():
             self.progress.visible = False
             self.stop.disabled = True
             if out is None:
-                self.info.content = "walk cancelled" + ("; the last walk is kept" if self.result is not None else "")
+                kept = self.result is not None or self.mujoco_result is not None
+                self.info.content = "walk cancelled" + ("; the last walk is kept" if kept else "")
                 return
             res, plan = out
             if len(res.t) < 2:
                 raise walk.WalkError(f"the walk produced no motion ({res.status})")
-            self.result = res
-            self.track = make_track(self.studio.robot.params, np.asarray(res.t, float), np.asarray(res.points, float))
-            hint = ""
-            if res.status != "ok" and plan.hybrid is not None:
-                hint = " To compare, walk the same start with the per-segment controller."
-            self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
-                                 f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
-                                 f"{controller_summary(plan)}")
-            self.table.content = steps_markdown(res)
-            pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(
-                ("step", "step length [cm]", "single support [s]"))  # never the last walk's steps
-            panels.set_chart(self.chart, pd)
+            if not isinstance(res, walk.WalkResult):  # a MuJoCo walk
+                self._show_mujoco(res, plan)
+            else:
+                self._show_model(res, plan)
         self._on_track(self.track)
+
+    def _show_model(self, res: walk.WalkResult, plan: walk.WalkPlan) -> None:
+        """A walk on the own model on the tab (called inside the server's atomic block)."""
+        self.result, self.mujoco_result = res, None
+        self.track = make_track(self.studio.robot.params, np.asarray(res.t, float), np.asarray(res.points, float))
+        hint = ""
+        if res.status != "ok" and plan.hybrid is not None:
+            hint = " To compare, walk the same start with the per-segment controller."
+        self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
+                             f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
+                             f"{controller_summary(plan)}")
+        self.table.content = steps_markdown(res)
+        pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(
+            ("step", "step length [cm]", "single support [s]"))  # never the last walk's steps
+        panels.set_chart(self.chart, pd)
+
+    def _show_mujoco(self, res: Any, plan: walk.WalkPlan) -> None:
+        """A MuJoCo walk on the tab and as the Play tab's walk (called inside the server's atomic block)."""
+        points = plan.model.joint_positions(res.X)
+        self.result, self.mujoco_result = None, res
+        self.track = measured_track(self.studio.robot.params, np.asarray(res.t, float), points,
+                                    np.asarray(res.F_hind, float), np.asarray(res.F_front, float))
+        self.info.content = (f"walked {len(res.steps)} step(s) in MuJoCo in {self.track.duration:.2f} s of motion "
+                             f"({res.status}: {res.reason}); play it in the Play tab, Show: walk (the arrow: "
+                             f"MuJoCo's contact force at the feet's centre of pressure).\n\n{controller_summary(plan)}")
+        self.table.content = mujoco_steps_markdown(res)
+        rows = mujoco_step_rows(res, plan)
+        panels.set_chart(self.chart, plots.walk_steps(rows) if rows else plots.empty_plot(
+            ("step", "step length [cm]", "single support [s]")))
 
     def _on_error(self, message: str) -> None:
         self.progress.visible = False

@@ -405,6 +405,23 @@ def test_track_overlays_match_the_library(robot):
     np.testing.assert_allclose(tr.stance[0], lifted[0, -1])
 
 
+def test_measured_track_draws_the_contact_force_at_the_centre_of_pressure(robot):
+    """An engine's measured forces: the drawn force is their sum, at the normal-force-weighted foot
+    position (each foot alone when only it carries load, the lower foot when neither does)."""
+    from studio.tracks import measured_track
+
+    P = np.zeros((4, 6, 2))
+    P[:, 0] = [0.0, 0.0]
+    P[:, -1] = [0.4, 0.0]
+    P[3, 0, 1] = 0.01  # sample 3: hind foot up, nothing loaded: the lower (front) foot
+    Fh = np.array([[1.0, 30.0], [0.0, 0.0], [2.0, 60.0], [0.0, 0.0]])
+    Ff = np.array([[-1.0, 10.0], [0.5, 40.0], [0.0, 0.2], [0.0, 0.0]])
+    tr = measured_track(robot.params, np.arange(4.0), P, Fh, Ff)
+    np.testing.assert_allclose(tr.force, Fh + Ff)
+    np.testing.assert_allclose(tr.stance[:, 0], [0.4 * 10 / 40, 0.4, 0.4 * 0.2 / 60.2, 0.4])
+    np.testing.assert_allclose(tr.stance[:, 1], 0.0)
+
+
 def test_portrait_field_and_time_cursor(fresh):
     """The portrait's arrows follow eq. (12): slope d(dtheta)/d(theta) = ddtheta / dtheta with
     ddtheta = -(beta dtheta^2 + gamma) / alpha; the time charts' cursor is a vertical line at t."""

@@ -350,3 +350,33 @@ def test_region_of_attraction_is_refused_without_a_gait(fresh, monkeypatch):
     before = rp.info.content
     assert not rp.compute()
     assert rp.info.content.startswith("refused") and rp.info.content != before and not rp.task.running
+
+
+def test_walk_in_mujoco_plays_with_its_measured_forces(fresh):
+    """Engine 'MuJoCo': the same plan walked by walk_mujoco (the real one, one step), its status and
+    reason on the tab, and a track whose drawn force is MuJoCo's contact force at the feet's centre
+    of pressure."""
+    wp = fresh.walk_panel
+    wp.steps.value, wp.perturbation.value = 1, 0.0
+    wp.engine.value = "MuJoCo (compliant contacts)"
+    try:
+        assert wp.start_walk()
+        assert wp.task.wait(TIMEOUT)
+    finally:
+        wp.engine.value = "own 7-DOF model"
+    res = wp.mujoco_result
+    assert res is not None and wp.result is None, wp.info.content
+    assert "in MuJoCo" in wp.info.content and res.status in wp.info.content and res.reason in wp.info.content
+    assert "step(s) in MuJoCo**" in wp.table.content
+    tr = wp.track
+    assert tr.duration == pytest.approx(res.t[-1] - res.t[0])
+    k = len(res.t) // 2
+    com, stance, F = tr.overlays_at(float(res.t[k] - res.t[0]))
+    np.testing.assert_allclose(F, res.F_hind[k] + res.F_front[k], atol=1e-9)
+    P = wp.track.points_at(float(res.t[k] - res.t[0]))
+    lo, hi = sorted((P[0, 0], P[-1, 0]))
+    assert lo - 1e-9 <= stance[0] <= hi + 1e-9
+    play = fresh.gui_play
+    play.source.value = "walk"
+    assert play.time.max == pytest.approx(round(tr.duration, 2))
+    play.source.value = "gait"

@@ -127,3 +127,32 @@ def test_a_margin_the_goal_cannot_hold_is_refused(touchdown):
     plan, X0, goal = touchdown
     with pytest.raises(DoubleSupportError, match="least force margin"):
         plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu, margin=1.0)
+
+
+def _front_margins(plan, fr, t):
+    X, dX, ddX = (np.array(a) for a in zip(*(fr.plan.reference(min(tk, T - 1e-12)) for tk in t)))
+    return np.array([distribute(plan.model, *s, mu=plan.mu, margin=-1e300, compiled=False)[0].margin_front
+                     for s in zip(X, dX, ddX)])
+
+
+def test_the_landing_foot_can_be_asked_for_a_load_after_a_ramp(touchdown, planned):
+    """landing=1 (the front foot, just landed), landing_margin 1 N from t = 0.3 s: checked at every
+    knot from 0.3 s to the end with the numpy distribution, >= 90 % of 1 N; the plan without it lets
+    the front foot fall to ~0.1-0.2 N there (so this fails without the option)."""
+    plan, X0, goal = touchdown
+    fr = plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu, landing=1,
+                                       landing_margin=1.0, ramp=0.3, max_iterations=200)
+    t = np.linspace(0.0, T, SAMPLES)
+    t = t[t >= 0.3]
+    assert _front_margins(plan, fr, t).min() >= 0.9
+    assert _front_margins(plan, planned, t).min() < 0.5
+    assert fr.force_margin >= 0.9 * MARGIN
+
+
+def test_a_landing_load_the_dynamics_cannot_give_is_refused(touchdown):
+    """3 N on the front foot 0.3 s after a touchdown with the centre of mass 8.6 mm behind the hind
+    foot (static share m g x_com / l ~ 0 N, l = 0.51 m) is more than the lead-in can borrow."""
+    plan, X0, goal = touchdown
+    with pytest.raises(DoubleSupportError, match="landing foot 3"):
+        plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu, landing=1,
+                                      landing_margin=3.0, ramp=0.3, max_iterations=200)

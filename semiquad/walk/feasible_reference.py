@@ -17,7 +17,9 @@ b_0''(0) > 0) in the five joint angles; c (5, K) solves (SLSQP, from the feasibl
     max s - 1e-4 |c|^2 (s <= 0)  s.t.  (mu F_y - |F_x|) / margin - 1 >= s on both feet and
     (h - clearance) / clearance >= s for every joint point (feet excluded), at every sample
 
-(the least violation first, then the least change; accepted at s >= -0.1, 90 % of what was asked),
+(the least violation first, then the least change; accepted at s >= -0.1, 90 % of what was asked;
+with ``landing`` the foot that has just landed is asked for a margin ramping from ``margin`` at t = 0
+to ``landing_margin`` at t = ``ramp`` and held after: each foot's row is scaled by its own margin),
 the reactions F those of the reference's own inverse dynamics with the best internal force
 (:func:`~semiquad.walk.force_distribution.distribute`; the vertical ones do not depend on it).
 g and its exact Jacobian come from :mod:`semiquad.walk.lead_in` (all samples at once); SLSQP runs
@@ -112,12 +114,21 @@ def plan_feasible_reconfiguration(
     samples: int = 91,
     warm_start: NDArray[np.float64] | None = None,
     max_iterations: int = 60,
+    landing: int | None = None,
+    landing_margin: float = 0.0,
+    ramp: float = 0.3,
 ) -> FeasibleReference:
     """Plan the double support from X_start to (the closed-chain pose nearest) X_goal with a lead-in
     of ``lead`` [s] (module doc), checked at ``samples`` times.
 
     ``warm_start``: coefficients (5, order) of an earlier plan (the walk's double supports of one
     kind are alike); if they already meet the constraints, no optimization runs.
+
+    ``landing`` (0 hind, 1 front, None): the foot asked for the cone margin
+    max(margin, landing_margin min(1, t / ramp)) [N] instead of ``margin`` (module doc). Measured on
+    the shipped gait's first double support (``docs/mujoco.md``): 1 N is met, 3 N is not (the centre
+    of mass starts 8.6 mm behind the hind foot, so the front foot's load is about m g x_com / l
+    with l = 0.51 m plus what borrowed angular momentum gives).
 
     Raises:
         DoubleSupportError: no coefficients meet the constraints (the message gives the least margin
@@ -134,7 +145,12 @@ def plan_feasible_reconfiguration(
     base = path(time_law(t / T)) + a1[None, :] * phi(T - t, 0.3)[:, None]
     B = lead_in_basis(t, lead, order)
 
-    problem = LeadInConstraints(model, t, base, B, X0, Xg_p, feet, mu=mu, margin=margin, clearance=clearance)
+    margins = np.full((samples, 2), float(margin))
+    if landing not in (None, 0, 1) or not (ramp > 0):
+        raise DoubleSupportError(f"landing, ramp: expected None, 0 or 1 and ramp > 0, found {landing!r}, {ramp!r}")
+    if landing is not None:
+        margins[:, landing] = np.maximum(margin, landing_margin * np.clip(t / ramp, 0.0, 1.0))
+    problem = LeadInConstraints(model, t, base, B, X0, Xg_p, feet, mu=mu, margin=margins, clearance=clearance)
     if warm_start is None:  # b_0 starts with the feasible acceleration at rest nearest zero
         c0 = np.zeros((5, order))
         c0[:, 0] = feasible_acceleration(model, X0, mu=mu, margin=margin)[2:] * (0.03456 * lead**2 / 2)
@@ -159,7 +175,7 @@ def plan_feasible_reconfiguration(
                 break
     g = problem.values(c)
     nf = 2 * samples
-    fm, cl = float(margin * (g[:nf].min() + 1)), float(clearance * (g[nf:].min() + 1))
+    fm, cl = float((margins.ravel() * (g[:nf] + 1)).min()), float(clearance * (g[nf:].min() + 1))
     i = int(np.argmin(g))
     if i < nf:
         where = f"foot {i % 2} at t = {t[i // 2]:.2f} s"
@@ -169,7 +185,8 @@ def plan_feasible_reconfiguration(
     if g.min() < -0.1:  # accepted at 90 % of the margin and clearance asked for
         raise DoubleSupportError(
             f"no double-support reference meets the feet's cones and the ground: least force margin "
-            f"{fm:.3g} N (expected >= {margin:g}), least clearance {1e3 * cl:.3g} mm (expected >= "
+            f"{fm:.3g} N (expected >= {margins.min():g}, the landing foot {landing_margin:g} from t = "
+            f"{ramp:g} s on when asked), least clearance {1e3 * cl:.3g} mm (expected >= "
             f"{1e3 * clearance:g})"
         )
     Xs, _ = problem.poses(c)

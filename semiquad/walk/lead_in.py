@@ -71,14 +71,17 @@ class LeadInConstraints:
     """g(c) and dg/dc of the module doc for one double support (shapes: c (5 K,), g (2 N + 4 (N - 2),)).
 
     base (N, 7): the guesses without correction; B (N, K): the basis at the knots t (N,); X0, Xg:
-    the fixed end poses; feet (4,); margin [N] and clearance [m] the units of g's two blocks.
+    the fixed end poses; feet (4,); margin [N]: the cone margin asked of each foot, a number or
+    per sample and foot (N, 2), each margin row scaled by its own; clearance [m] the unit of the
+    heights' block.
     """
 
-    def __init__(self, model: FloatingModel, t, base, B, X0, Xg, feet, *, mu: float, margin: float,
+    def __init__(self, model: FloatingModel, t, base, B, X0, Xg, feet, *, mu: float, margin,
                  clearance: float):
         self.model, self.t, self.base, self.B = model, t, base, B
         self.X0, self.Xg, self.feet = X0, Xg, feet
-        self.mu, self.margin, self.clearance = float(mu), float(margin), float(clearance)
+        self.mu, self.clearance = float(mu), float(clearance)
+        self.margin = np.broadcast_to(np.asarray(margin, dtype=float), (len(t), 2))  # (N, 2) [N]
         self.D1, self.D2 = spline_matrices(t)
         self.K = B.shape[1]
         self._last: tuple[bytes, NDArray[np.float64], NDArray[np.float64] | None] | None = None
@@ -98,9 +101,9 @@ class LeadInConstraints:
 
     def _values(self, Xs):
         dXs, ddXs = self.D1 @ Xs, self.D2 @ Xs
-        m = margins(self.model, Xs, dXs, ddXs, self.mu) - self.margin
+        m = margins(self.model, Xs, dXs, ddXs, self.mu) / self.margin - 1.0
         h = self.model.joint_positions(Xs[1:-1])[:, 1:-1, 1] - self.clearance
-        return np.concatenate([m.ravel() / self.margin, h.ravel() / self.clearance])
+        return np.concatenate([m.ravel(), h.ravel() / self.clearance])
 
     def jacobian(self, c: NDArray[np.float64]) -> NDArray[np.float64]:
         """dg/dc, shape (2 N + 4 (N - 2), 5 K)."""
@@ -116,4 +119,5 @@ class LeadInConstraints:
               + np.einsum("kra,kac->krc", Jm[:, :, 14:], d2))
         Jy = self.model.joint_jacobians(Xs[1:-1])[:, 1:-1, 1, :]  # (N - 2, 4, 7)
         gh = np.einsum("kpa,kac->kpc", Jy, dX[1:-1])
-        return np.concatenate([gm.reshape(-1, 5 * K) / self.margin, gh.reshape(-1, 5 * K) / self.clearance])
+        gm = gm / self.margin[:, :, None]
+        return np.concatenate([gm.reshape(-1, 5 * K), gh.reshape(-1, 5 * K) / self.clearance])

@@ -113,6 +113,22 @@ def test_time_series_is_consistent(two_steps):
     assert [r["stance"] for r in res.table()] == ["hind", "front"]
 
 
+def test_a_walk_depends_only_on_its_arguments(plan, two_steps):
+    """Walks copy the plan's double-support warm starts and never write them back, so the same walk
+    twice is the same walk bit for bit, whatever ran before; a dict passed in is the one updated."""
+    assert plan.ds_warm_starts == {}
+    again = simulate_walk(plan, 2, sample_dt=0.05)
+    assert again.status == two_steps.status == "ok"
+    np.testing.assert_array_equal(again.X, two_steps.X)
+    assert plan.ds_warm_starts == {}
+    warm: dict = {}
+    simulate_walk(plan, 1, sample_dt=0.05, warm_starts=warm)
+    assert sorted(warm) == [1] and plan.ds_warm_starts == {}
+    warmed = simulate_walk(plan, 1, sample_dt=0.05, warm_starts=dict(warm))
+    assert warmed.status == "ok"  # from another start, the same step to the plan's tolerance
+    assert abs(warmed.steps[0].step_length - two_steps.steps[0].step_length) < 1e-6
+
+
 def test_bad_start(plan):
     with pytest.raises(WalkError, match=r"expected shape \(5,\)"):
         simulate_walk(plan, 1, q_offset=np.zeros(4))

@@ -41,8 +41,9 @@ class WalkPlan:
         ds_duration: planned double-support duration [s]; ds_settle: its settling time [s];
             ds_margin: the force margin its controller keeps [N]; held_liftoff: the swing foot stays
             held until its normal force would turn negative; impact_model: 'rigid' or 'stop'.
-        ds_warm_starts: per gait step, the last double support's lead-in coefficients before it
-            (:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), replaced whole.
+        ds_warm_starts: per gait step, lead-in coefficients the double-support plans before it start
+            from (:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration`); empty by
+            default. Walks copy it and never write it back (``simulate_walk(warm_starts=)``).
     """
 
     cycle: GaitCycle

@@ -125,6 +125,7 @@ def walk_from(
     sample_dt: float = 0.02,
     t0: float = 0.0,
     final_ds: bool = True,
+    warm_starts: dict[int, NDArray[np.float64]] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> tuple[WalkResult, tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -134,7 +135,9 @@ def walk_from(
     ``progress(fraction, message)`` as each segment starts; ``cancel`` is looked at before each
     segment and each double support: once set, the walk ends there with status 'cancelled' and the
     steps so far. ``final_ds=False`` stops at the last touchdown (the return map's end).
+    ``warm_starts``: see :func:`simulate_walk`.
     """
+    warm = dict(plan.ds_warm_starts) if warm_starts is None else warm_starts
     m = plan.model
     ns = len(plan.steps)
     trace = _Trace()
@@ -181,9 +184,9 @@ def walk_from(
             goal_nom = plan.cycle.start_pose(nxt, feet)
             goal = holdable_start(plan.cycle, nxt, feet)
             fr = plan_feasible_reconfiguration(
-                m, X, goal, duration=plan.ds_duration, mu=plan.mu, warm_start=plan.ds_warm_starts.get(nxt)
+                m, X, goal, duration=plan.ds_duration, mu=plan.mu, warm_start=warm.get(nxt)
             )
-            plan.ds_warm_starts[nxt] = fr.coefficients
+            warm[nxt] = fr.coefficients
             ds_plan = fr.plan
             ctrl = DoubleSupportController(m, ds_plan, mu=plan.mu, margin=plan.ds_margin)
             ds = simulate_double_support(ctrl, X, imp.dX_plus, dt=4e-3, settle=plan.ds_settle, lifting=None)
@@ -259,6 +262,7 @@ def simulate_walk(
     q_offset: npt.ArrayLike | None = None,
     dq_offset: npt.ArrayLike | None = None,
     sample_dt: float = 0.02,
+    warm_starts: dict[int, NDArray[np.float64]] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> WalkResult:
@@ -269,6 +273,12 @@ def simulate_walk(
             the start must keep the swing foot on or above the ground (:func:`check_start`).
         sample_dt: spacing of the single-support samples in the time series [s] (double support is
             sampled at its control period, 4 ms).
+        warm_starts: per gait step, the double-support plans' lead-in coefficients to start from
+            (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), updated in
+            place as the walk plans; None: a copy of ``plan.ds_warm_starts``, left as it was. A walk
+            therefore depends only on its arguments (SLSQP's answer depends on where it starts: a
+            walk that wrote its plans back into the plan changed every later walk of it). Pass one
+            dict to several walks to keep their plans warm.
         progress: ``progress(fraction, message)`` as each step starts (:mod:`semiquad.progress`).
         cancel: looked at before each segment and each double support; once set the walk stops with
             status 'cancelled', keeping the completed steps.
@@ -287,5 +297,6 @@ def simulate_walk(
     X, dX = floating_from_pinned(plan.robot, seg.profile.q[0] + qo, seg.profile.dq[0] + dqo)
     check_start(plan, X, dX)
     return walk_from(
-        plan, X, dX, n_steps=int(steps), sample_dt=sample_dt, progress=progress, cancel=cancel
+        plan, X, dX, n_steps=int(steps), sample_dt=sample_dt, warm_starts=warm_starts, progress=progress,
+        cancel=cancel,
     )[0]

@@ -213,14 +213,16 @@ def simulate_batch(
 ) -> BatchRun:
     """Integrate the closed loop from b starts at once (DOP853) and judge each start.
 
-    With ``progress`` or ``cancel`` (:mod:`semiquad.progress`) the run is integrated a quarter period
-    at a time, reporting after each piece and looking at ``cancel`` before each (raises
-    :class:`semiquad.progress.Cancelled`); without them, in one piece.
+    The run is integrated a quarter period at a time
+    (:func:`semiquad.control.budgeted_integration.integrate_in_pieces`), reporting ``progress`` after
+    each piece and looking at ``cancel`` between the integrator's steps (raises
+    :class:`semiquad.progress.Cancelled`; :mod:`semiquad.progress`).
 
     A start is 'diverged' from the first sample at which its state is not finite, theta = q1 is
     outside the orbit's theta range (where I is defined), its speed or its torque is beyond
     ``limits``; its state is frozen from then on (:func:`closed_loop_rhs`) and only the samples before
-    count (``valid``). 'failed': the integrator stopped (its message is the reason).
+    count (``valid``). 'failed': the integrator stopped, or the start stalled it (more than
+    ``limits.evaluations`` right-hand-side evaluations in a quarter period); the reason says which.
     """
     robot = orbit.robot
     n = robot.n
@@ -257,7 +259,8 @@ def simulate_batch(
 
 
 def valid_time(t: NDArray[np.float64], valid: NDArray[np.int64]) -> NDArray[np.float64]:
-    """The time of each start's first invalid sample (inf when all are valid)."""
+    """The time [s] of each start's first invalid sample, (b,) from t (k,) and valid (b,) (inf when all
+    its samples are valid)."""
     return np.where(valid < t.size, t[np.minimum(valid, t.size - 1)], np.inf)
 
 

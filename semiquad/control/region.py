@@ -49,10 +49,11 @@ class RegionOfAttraction(NamedTuple):
 
 def converged_starts(
     orbit: Orbit, controller: Controller, q0: NDArray[np.float64], dq0: NDArray[np.float64], *, periods: float,
-    tol: float,
+    tol: float, cancel: threading.Event | None = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """(converged (b,), final distance (b,)) of a batched run from the starts (q0, dq0) (b, n)."""
-    run = simulate_batch(orbit, controller, q0, dq0, periods=periods, samples_per_period=4)
+    """(converged (b,), final distance (b,)) of a batched run from the starts (q0, dq0) (b, n);
+    ``cancel`` is looked at between the integrator's steps (raises :class:`semiquad.progress.Cancelled`)."""
+    run = simulate_batch(orbit, controller, q0, dq0, periods=periods, samples_per_period=4, cancel=cancel)
     d = orbit.distance(run.q[-1], run.dq[-1])
     ok = np.array([s == "ok" for s in run.status]) & np.isfinite(d) & (d < tol)
     return ok, d
@@ -147,7 +148,7 @@ def joint_offset_limits(
     runs of 4n starts over ``periods`` periods.
 
     Raises:
-        semiquad.progress.Cancelled: ``cancel`` was set (checked between the batched runs).
+        semiquad.progress.Cancelled: ``cancel`` was set (looked at between the integrator's steps).
     """
     n = orbit.robot.n
     labels = tuple(f"q{i + 1}" for i in range(n)) + tuple(f"dq{i + 1}" for i in range(n))
@@ -160,7 +161,8 @@ def joint_offset_limits(
 
     def trial(a):
         x = dirs * a[:, None]
-        ok, _ = converged_starts(orbit, controller, q_rest + x[:, :n], dq_rest + x[:, n:], periods=periods, tol=tol)
+        ok, _ = converged_starts(orbit, controller, q_rest + x[:, :n], dq_rest + x[:, n:], periods=periods, tol=tol,
+                                 cancel=cancel)
         return ok
 
     total = bisections + 1

@@ -84,6 +84,39 @@ def test_pinned_terms_and_forward_dynamics_compiled_equal_numpy(any_robot, rng):
         np.testing.assert_allclose(f, g, rtol=0, atol=1e-11 * _scale(g))
 
 
+@needs_cc
+def test_pinned_reduced_terms_compiled_equal_numpy_and_the_definition(any_robot, rng):
+    """The batched C kernel of eqs. (12)-(13) against the numpy code and alpha = M Phi',
+    beta = M Phi'' + C(Phi, Phi') Phi', gamma = G from the separate generated functions."""
+    slow = sq.Robot(any_robot.params, compiled=False)
+    n = any_robot.n
+    q, d1, d2 = (rng.uniform(-3, 3, (4, 7, n)) for _ in range(3))
+    fast_terms, slow_terms = any_robot.reduced_terms(q, d1, d2), slow.reduced_terms(q, d1, d2)
+    M = slow.mass_matrix(q)
+    definition = (np.einsum("...ij,...j->...i", M, d1),
+                  np.einsum("...ij,...j->...i", M, d2) + np.einsum("...ij,...j->...i", slow.coriolis(q, d1), d1),
+                  slow.gravity(q))
+    for a, b, c in zip(fast_terms, slow_terms, definition):
+        assert a.shape == (4, 7, n)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * _scale(b))
+        np.testing.assert_allclose(a, c, rtol=0, atol=1e-11 * _scale(c))
+    one = any_robot.reduced_terms(q[0, 0], d1[0, 0], d2[0, 0])  # a single point
+    for a, b in zip(one, fast_terms):
+        np.testing.assert_allclose(a, b[0, 0], rtol=0, atol=1e-12 * _scale(b))
+
+
+@needs_cc
+def test_reduced_coefficients_compiled_equal_numpy(semiquad_robot):
+    from semiquad.vhc.gait import thesis_sets
+    from semiquad.vhc.reduced import coefficients
+
+    slow = sq.Robot(semiquad_robot.params, compiled=False)
+    th = np.linspace(2.6, 3.1, 161)
+    for cs in thesis_sets().values():
+        for a, b in zip(coefficients(semiquad_robot, cs, th), coefficients(slow, cs, th)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * _scale(b))
+
+
 def test_floating_public_jacobians_match_finite_differences(models, rng):
     fast, _ = models
     X, dX = rng.uniform(-3, 3, 7), rng.uniform(-3, 3, 7)

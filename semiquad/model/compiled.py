@@ -3,7 +3,9 @@
 A simulation step of either model needs, for one state, the fused function of
 :func:`semiquad.model.symbolic.fused_spec` (pinned: ``dynamics_terms`` = M, C dq, G of eq. 4;
 floating: ``step_terms`` = M, h = C dX + G, the feet's Jacobians and (dJ/dt) dX of eq. 23) and a
-dense solve. This module prints those sympy expressions as C99 after one common-subexpression pass,
+dense solve; the reduced dynamics of a constraint set need the same terms at many points of one
+curve (``sq_reduced_terms``, pinned: alpha, beta, gamma of eqs. 12-13 in one call). This module
+prints those sympy expressions as C99 after one common-subexpression pass,
 adds a small Gaussian elimination with partial pivoting, compiles the file once with ``cc -O2``
 and caches the shared object in the private code cache (verified by SHA-256 before it is loaded,
 see :mod:`semiquad.model.cache`).
@@ -85,6 +87,29 @@ int sq_forward(const double *q, const double *dq, const double *u, const double 
 }
 """
 
+_REDUCED = r"""
+/* Eqs. (12)-(13) at k points of a constraint set: with q = Phi(theta), d1 = Phi', d2 = Phi'' (each
+   k x NDOF, row-major), out (k x 3 x NDOF) holds alpha = M d1, beta = M d2 + C(q, d1) d1, gamma = G. */
+void sq_reduced_terms(int k, const double *q, const double *d1, const double *d2, const double *p, double *out) {
+  double t[NTERMS];
+  for (int s = 0; s < k; ++s) {
+    const double *a = d1 + s * NDOF, *b = d2 + s * NDOF;
+    double *o = out + s * 3 * NDOF;
+    sq_dynamics_terms(q + s * NDOF, a, p, t);
+    for (int i = 0; i < NDOF; ++i) {
+      double ma = 0.0, mb = 0.0;
+      for (int j = 0; j < NDOF; ++j) {
+        ma += t[OFF_M + i * NDOF + j] * a[j];
+        mb += t[OFF_M + i * NDOF + j] * b[j];
+      }
+      o[i] = ma;
+      o[NDOF + i] = mb + t[OFF_Cdq + i];
+      o[2 * NDOF + i] = t[OFF_G + i];
+    }
+  }
+}
+"""
+
 _CONTACT = r"""
 /* Eq. (23)/(24): [M A^T; A 0] [ddX; lam] = -[h - tau; Adot dX] for the feet in mask (1 hind, 2 front);
    out = [ddX (7), F_hind (2), F_front (2)], F = -lam. Returns 0, or 1 if the system is singular. */
@@ -161,7 +186,7 @@ def render_c(kind: str, n: int) -> str:
         lines += [f"  const double {s} = {arr}[{i}];" for i, s in enumerate(names) if s in used]
     lines += [f"  const double {s} = {pr.doprint(e)};" for s, e in repl]
     lines += [f"  out[{k}] = {pr.doprint(e)};" for k, e in enumerate(reduced)]
-    lines += ["}", _FORWARD if kind == "pinned" else _CONTACT]
+    lines += ["}", _FORWARD + _REDUCED if kind == "pinned" else _CONTACT]
     return "\n".join(lines) + "\n"
 
 
@@ -203,6 +228,9 @@ class CompiledModel:
         self._terms.restype = None
         self._solve = self._lib.sq_forward if kind == "pinned" else self._lib.sq_contact_solve
         self._solve.restype = ctypes.c_int
+        self._reduced = getattr(self._lib, "sq_reduced_terms", None)
+        if self._reduced is not None:
+            self._reduced.restype = None
         self._local = threading.local()
 
     @staticmethod
@@ -247,6 +275,17 @@ class CompiledModel:
             err = self._solve(aq, adq, au, p, int(mask), aout)
             res = out[:11].copy()
         return None if err else res
+
+    def reduced_terms(self, q: NDArray[np.float64], d1: NDArray[np.float64], d2: NDArray[np.float64],
+                      p: ctypes.c_void_p) -> NDArray[np.float64]:
+        """Pinned only: alpha, beta, gamma of eqs. (12)-(13) at k points, shape (k, 3, n), from
+        q = Phi, d1 = Phi', d2 = Phi'' (each (k, n)); one call into C for the whole batch."""
+        q, d1, d2 = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, d1, d2))
+        k, n = q.shape
+        out = np.empty((k, 3, n))
+        self._reduced(ctypes.c_int(k), ctypes.c_void_p(q.ctypes.data), ctypes.c_void_p(d1.ctypes.data),
+                      ctypes.c_void_p(d2.ctypes.data), p, ctypes.c_void_p(out.ctypes.data))
+        return out
 
 
 def load_compiled(kind: str, n: int) -> CompiledModel | None:

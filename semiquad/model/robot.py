@@ -154,6 +154,27 @@ class Robot:
         return DynamicsTerms(flat[..., : n * n].reshape(b + (n, n)), flat[..., n * n : n * n + n],
                              flat[..., n * n + n :])
 
+    def reduced_terms(self, q: npt.ArrayLike, d1: npt.ArrayLike, d2: npt.ArrayLike
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """alpha = M(q) d1, beta = M(q) d2 + C(q, d1) d1 and gamma = G(q) of eqs. (12)-(13), each of
+        shape (..., n), with q = Phi(theta), d1 = Phi', d2 = Phi'' of a constraint set (each (..., n)).
+
+        A batch runs the compiled code in one call when available, else the numpy code (same
+        expressions)."""
+        q = self._q(q)
+        d1 = as_state(d1, self.n, "d1")
+        d2 = as_state(d2, self.n, "d2")
+        lib = self.compiled if q.ndim >= 1 and q.shape == d1.shape == d2.shape and q.size else None
+        if lib is not None:
+            n = self.n
+            out = lib.reduced_terms(q.reshape(-1, n), d1.reshape(-1, n), d2.reshape(-1, n), self._p_ptr)
+            out = out.reshape(q.shape[:-1] + (3, n))
+            return out[..., 0, :], out[..., 1, :], out[..., 2, :]
+        M = self.mass_matrix(q)
+        alpha = np.einsum("...ij,...j->...i", M, d1)
+        beta = np.einsum("...ij,...j->...i", M, d2) + self.coriolis_times_dq(q, d1)
+        return alpha, beta, self.gravity(q)
+
     def forward_dynamics(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, u: npt.ArrayLike | None = None
     ) -> NDArray[np.float64]:

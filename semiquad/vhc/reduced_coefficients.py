@@ -45,13 +45,7 @@ def coefficients(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike) -> Coeff
             f"constraint set {cs.name!r} has {cs.n} coordinates, the robot {robot.n}"
         )
     theta = np.asarray(theta, dtype=float)
-    q = cs.q(theta)
-    d1 = cs.dq_dtheta(theta)
-    d2 = cs.d2q_dtheta2(theta)
-    M = robot.mass_matrix(q)
-    alpha = np.einsum("...ij,...j->...i", M, d1)
-    beta = np.einsum("...ij,...j->...i", M, d2) + robot.coriolis_times_dq(q, d1)  # C(Phi, Phi') Phi'
-    gamma = robot.gravity(q)
+    alpha, beta, gamma = robot.reduced_terms(cs.q(theta), cs.dq_dtheta(theta), cs.d2q_dtheta2(theta))
     return Coefficients(alpha, beta, gamma)
 
 

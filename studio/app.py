@@ -87,8 +87,7 @@ class Studio(ResultPublishing):
         self.good: FastResult | None = None
         self._bases: dict[str, Any] = {}  # the good result's charts without the cursor
         self._segments, self._sent = SegmentCache(), {}  # reusable gait segments (a memo); charts as sent
-        self.neighbours: dict | None = None
-        self._nb_key: tuple | None = None
+        self.neighbours, self._nb_key, self._scene_of = None, None, None  # see ResultPublishing
         self.control: controller.ControllerResult | None = None
         self.stale = False
         self.status: tuple[str, str] = ("computing ...", "busy")

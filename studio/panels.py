@@ -17,7 +17,7 @@ from typing import Any
 import viser
 from viser import uplot
 
-from studio import plots
+from studio import chart_wire, plots
 from studio.design import Design, DesignError
 
 ANGLE_STEP = 1e-3  # [rad]
@@ -298,7 +298,7 @@ def set_chart(h: Any, pd: plots.PlotData) -> None:
     scales = pd.scales if pd.scales and "y" in pd.scales else plots.fitted_scales(pd.data)
     if h.scales != scales:
         h.scales = scales
-    h.data = pd.data
+    chart_wire.set_data(h, pd.data)
 
 
 def add_chart(gui: viser.GuiApi, pd: plots.PlotData, *, title: str, axis_titles: tuple[str, str],

@@ -1,9 +1,13 @@
 """Publishing the studio's results: the fast worker's plots, checks and robot, the background's rest.
 
-The fast worker runs :func:`~studio.pipeline.compute_fast` and publishes plots, checks and the robot
-in one ``server.atomic()`` block, then hands the result to the background worker (neighbouring
-orbits, controller), which reports progress and publishes only if no newer edit came. A failure
-keeps the last good results on screen, marked stale, with the diagnosis in the status line.
+The fast worker runs :func:`~studio.pipeline.compute_fast` and publishes plots, checks and status in
+one ``server.atomic()`` block, sent at once, then hands the result to the background worker, which
+poses the robot and draws the gait's overlays first (:data:`SCENE_DELAY` later), then computes the
+neighbouring orbits and the controller, reports progress and publishes only if no newer edit came.
+The scene goes in a message batch of its own because viser's page applies a batch of GUI messages
+as soon as it arrives but holds a batch with any scene message for its next WebGL frame, and with
+software WebGL (no GPU) a frame takes 30-80 ms. A failure keeps the last good results on screen,
+marked stale, with the diagnosis in the status line.
 :class:`ResultPublishing` holds these worker methods; :class:`~studio.app.Studio` provides the
 attributes it declares.
 """
@@ -34,6 +38,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 TIME_CHARTS = ("forces", "friction", "torques", "swing")  # charts against the gait's time: the 'now' line
 CONTROLLER_DEBOUNCE = 0.4  # [s] of no newer edit before the controller's slow part starts
+SCENE_DELAY = 0.004  # [s] between the charts' batch and the scene's: viser's event loop sends the former
 
 
 class ResultPublishing:
@@ -66,6 +71,7 @@ class ResultPublishing:
     _segments: SegmentCache  # the fast worker's reusable gait segments
     _sent: dict[str, plots.PlotData]  # what each chart in the page shows (cursor included)
     _nb_key: tuple | None  # what the neighbouring orbits on screen were computed for
+    _scene_of: FastResult | None  # the result the robot and the gait's overlays show
 
     def _set_status(self, message: str, kind: str) -> None:
         raise NotImplementedError
@@ -101,7 +107,6 @@ class ResultPublishing:
                 self._show_charts(self.playback.gait_time())
                 self.gui_plots.feasibility.content = panels.feasibility_html(list(res.report.checks), stale=False)
                 self.playback.fit_time_slider()
-                self.scene.set_gait_overlays(res)
                 n_bad = len(res.report.failures)
                 notice, self._notice = self._notice, None
                 self._set_status(
@@ -116,9 +121,16 @@ class ResultPublishing:
             t0 = self._submitted_at.pop(fast.revision, None)
             if t0 is not None:
                 self.timings.append(time.perf_counter() - t0)
-        self.playback.pose(min(self.playback.t, fast.gait.period))
         self.server.flush()  # send now rather than at the end of viser's message window
-        self.slow.submit(fast)
+        self.slow.submit(fast)  # the robot and the overlays next, in a batch of their own
+
+    def _publish_scene(self, fast: FastResult) -> None:
+        """The robot at the playback time and the gait's overlays of ``fast`` (lock held)."""
+        self._scene_of = fast
+        with self.server.atomic():
+            self.scene.set_gait_overlays(fast.gait)
+            self.playback.pose(min(self.playback.t, fast.gait.period))
+        self.server.flush()
 
     def _publish_failure(self, message: str, rev: int) -> None:
         with self._lock:
@@ -133,6 +145,8 @@ class ResultPublishing:
                         list(self.good.gait.report.checks), stale=True)
                 self.gui_status.progress.visible = False
                 self._busy("")
+                if self.good is not None and self._scene_of is not self.good:  # its scene was skipped
+                    self._publish_scene(self.good)
             self.published = rev
             self._submitted_at.pop(rev, None)
 
@@ -188,7 +202,12 @@ class ResultPublishing:
                 if what is not None:
                     self._busy(what)
 
+        if self._closed.wait(SCENE_DELAY):
+            return
         with self._lock:
+            if not current():
+                return
+            self._publish_scene(fast)
             have = self.neighbours is not None and self.good is fast  # the same orbits as before the edit
         if not have:
             self._busy("background: neighbouring orbits for the phase portrait ...")

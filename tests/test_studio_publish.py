@@ -73,3 +73,40 @@ def test_a_set_edit_resends_what_depends_on_it(studio):
         edit(studio, key, studio.state.design.value(key) + 0.002)
     assert {"portrait", "alpha", "beta", "gamma", "forces", "friction", "torques", "swing"} <= set(sent), sent
     assert "convergence" not in sent
+
+
+def test_chart_data_fast_path_sends_what_the_public_assignment_sends(studio):
+    """studio.chart_wire.set_data against ``handle.data = ...`` on a second chart: the same message
+    (float64 copies, equal values, NaN kept), the same props, and no alias of the caller's arrays."""
+    import numpy as np
+
+    from studio import chart_wire
+
+    gui = studio.server.gui
+    series = ({"label": "x"}, {"label": "y"})
+    a, b = gui.add_uplot((np.zeros(2), np.zeros(2)), series), gui.add_uplot((np.zeros(2), np.zeros(2)), series)
+    x = np.linspace(0.0, 1.0, 7)
+    y = np.where(x > 0.5, np.nan, x**2).astype(np.float32)  # another dtype, and NaN gaps
+    api = gui._websock_interface
+    queued = []
+    original = api.queue_message
+    api.queue_message = lambda m: queued.append(m) or original(m)
+    try:
+        chart_wire.set_data(a, (x, y))
+        b.data = (x, y)
+    finally:
+        api.queue_message = original
+    (ma,), (mb,) = ([m for m in queued if getattr(m, "uuid", None) == h._impl.uuid] for h in (a, b))
+    assert type(ma) is type(mb) and set(ma.updates) == set(mb.updates) == {"data"}
+    for sent, ref in ((ma.updates["data"], mb.updates["data"]), (a.data, b.data)):
+        assert len(sent) == len(ref) == 2
+        for u, v in zip(sent, ref):
+            assert u.dtype == v.dtype == np.float64
+            np.testing.assert_array_equal(u, v)
+    assert not any(np.shares_memory(u, w) for u in a.data for w in (x, y))
+    x[0] = 99.0  # the caller's array changes afterwards: what was sent does not
+    assert ma.updates["data"][0][0] == 0.0
+    a.remove()
+    b.remove()
+    with pytest.raises(RuntimeError):  # a removed chart: the public path's refusal
+        chart_wire.set_data(a, (x, y))

@@ -99,3 +99,15 @@ def test_equality_by_content():
     from semiquad.vhc.gait import thesis_balanced_gait
 
     assert thesis_balanced_gait() == thesis_balanced_gait()
+
+
+def test_derivatives_equal_numpy_polyder_for_every_order():
+    """Phi' and Phi'' of polynomial sets of order 0 to 5 against np.polyder row by row."""
+    rng = np.random.default_rng(7)
+    th = np.linspace(-1.0, 2.0, 9)
+    for m in range(1, 7):
+        c = rng.normal(size=(3, m))
+        cs = ConstraintSet(c, phase="general")
+        for k, got in ((1, cs.dq_dtheta(th)), (2, cs.d2q_dtheta2(th))):
+            ref = np.stack([np.polyval(np.polyder(r, k), th) if m > k else np.zeros_like(th) for r in c], axis=-1)
+            np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-13)

@@ -11,6 +11,7 @@ the hips); otherwise the hind step must use the chain renumbered from the front 
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from typing import Literal
 
 import numpy as np
@@ -67,15 +68,21 @@ def is_front_back_symmetric(params: RobotParams, *, rtol: float = 1e-9) -> bool:
     return bool(np.allclose(reversed_params(params).vector(), params.vector(), rtol=rtol, atol=1e-12))
 
 
+#: each robot's hind-step model, remembered while the robot lives (a gait computes it on every call)
+_HIND: weakref.WeakKeyDictionary[Robot, tuple[RobotParams, Robot | None]] = weakref.WeakKeyDictionary()
+
+
 def hind_step_robot(robot: Robot) -> tuple[Robot, Literal["mirror", "reversed"]]:
     """The model for the hind step and which case applies.
 
     'mirror': the robot is symmetric front to back, so the mirrored constraints run on the same model.
     'reversed': it is not, so they run on the chain renumbered from the front foot.
     """
-    if is_front_back_symmetric(robot.params):
-        return robot, "mirror"
-    return Robot(reversed_params(robot.params)), "reversed"
+    known = _HIND.get(robot)
+    if known is None or known[0] is not robot.params:
+        hind = None if is_front_back_symmetric(robot.params) else Robot(reversed_params(robot.params))
+        known = _HIND[robot] = (robot.params, hind)  # None: the robot itself (a value must not hold its key)
+    return (robot, "mirror") if known[1] is None else (known[1], "reversed")
 
 
 def reversed_coordinates(q: npt.ArrayLike) -> NDArray[np.float64]:

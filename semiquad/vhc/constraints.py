@@ -79,12 +79,13 @@ class ConstraintSet:
             ident = np.zeros(c.shape[1])
             if c.shape[1] >= 2:
                 ident[-2] = 1.0
-            if c.shape[1] < 2 or not np.allclose(c[0], ident, rtol=0, atol=1e-14):
+            if c.shape[1] < 2 or float(np.max(np.abs(c[0] - ident))) > 1e-14:
                 raise ConstraintError("phase 'q1' requires Phi_1(theta) = theta (row 0 = [..., 0, 1, 0])")
         c.setflags(write=False)
         object.__setattr__(self, "coeffs", c)
-        object.__setattr__(self, "_d1", _pad([np.polyder(r) for r in c]))
-        object.__setattr__(self, "_d2", _pad([np.polyder(r, 2) for r in c]))
+        d1 = _derivative(c)
+        object.__setattr__(self, "_d1", d1)
+        object.__setattr__(self, "_d2", _derivative(d1))
 
     @property
     def n(self) -> int:
@@ -151,13 +152,13 @@ class ConstraintSet:
         return f"ConstraintSet({self.name!r}, n={self.n}, order={self.order}, {kind})"
 
 
-def _pad(rows) -> NDArray[np.float64]:
-    width = max(1, max(len(r) for r in rows))
-    out = np.zeros((len(rows), width))
-    for i, r in enumerate(rows):
-        if len(r):
-            out[i, width - len(r) :] = r
-    return out
+def _derivative(c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Coefficients of the derivative of every row of c (highest power first), shape (n, max(1, m - 1));
+    a constant row gives [0] (as ``np.polyder`` row by row, padded)."""
+    m = c.shape[1]
+    if m < 2:
+        return np.zeros((c.shape[0], 1))
+    return c[:, :-1] * np.arange(m - 1, 0, -1, dtype=float)
 
 
 def _polyval(c: NDArray[np.float64], theta) -> NDArray[np.float64]:

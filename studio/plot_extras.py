@@ -36,16 +36,15 @@ def with_cursor(pd: PlotData, t: float | None) -> PlotData:
     i = int(np.clip(np.searchsorted(x, tt, side="right"), 1, len(x) - 1))
     span = x[i] - x[i - 1]
     f = 0.0 if span <= 0 else (tt - x[i - 1]) / span
-    cols = [np.insert(x, i, [tt, tt])]
-    for y in pd.data[1:]:
-        y = np.asarray(y, dtype=float)
-        v = y[i - 1] + f * (y[i] - y[i - 1])
-        cols.append(np.insert(y, i, [v, v]))
-    cur = np.full(cols[0].shape, np.nan)
+    Y = np.array(pd.data, dtype=float)  # (columns, k): every column gets the same two points at once
+    v = Y[:, i - 1] + f * (Y[:, i] - Y[:, i - 1])
+    v[0] = tt
+    out = np.empty((len(Y) + 1, len(x) + 2))
+    out[:-1, :i], out[:-1, i], out[:-1, i + 1], out[:-1, i + 2:] = Y[:, :i], v, v, Y[:, i:]
+    out[-1] = np.nan
     if inside:
-        cur[i], cur[i + 1] = lo, hi
-    cols.append(cur)
-    return PlotData(tuple(cols), pd.series + (CURSOR,), pd.scales)
+        out[-1, i], out[-1, i + 1] = lo, hi
+    return PlotData(tuple(out), pd.series + (CURSOR,), pd.scales)
 
 
 def with_marker(pd: PlotData, x0: float | None, y0: float | None) -> PlotData:

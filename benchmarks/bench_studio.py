@@ -5,7 +5,9 @@ Peers measured in the same run: the library's ``compute_gait`` alone at the stud
 (81) for the in-process edit, the in-process latency for the browser figure, and ``python -c
 "import viser"`` for the start. Every timed edit is a design not seen before (the studio's segment
 cache would otherwise answer from memory); caches and the generated model are warm before timing;
-the in-process rows run with BLAS pinned to one thread and again with the default threads.
+the in-process rows run with BLAS pinned to one thread and again with the default threads. "All plot
+data updated" ends when the fast worker has queued its last chart and status message; the robot's
+pose and overlays follow from the background worker in a batch of their own (``studio.publishing``).
 """
 
 from __future__ import annotations

@@ -283,6 +283,8 @@ class CompiledModel:
         q, d1, d2 = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, d1, d2))
         k, n = q.shape
         out = np.empty((k, 3, n))
+        if self._reduced is None:
+            raise CodegenError(f"the compiled {self.kind} model has no reduced-terms kernel (pinned only)")
         self._reduced(ctypes.c_int(k), ctypes.c_void_p(q.ctypes.data), ctypes.c_void_p(d1.ctypes.data),
                       ctypes.c_void_p(d2.ctypes.data), p, ctypes.c_void_p(out.ctypes.data))
         return out

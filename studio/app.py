@@ -318,6 +318,7 @@ class Studio(ResultPublishing):
         self._show_autosave_warning()
         if hasattr(self, "sweep_panel"):
             self.sweep_panel.design_changed()
+            self.region_panel.design_changed()
         self._submit(design, rev)
 
     def _rerun_controller(self) -> None:

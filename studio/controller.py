@@ -21,12 +21,18 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
 from semiquad.progress import Progress, check_cancel, report
 from semiquad.vhc.gait import GaitResult
 
 MODULES = ("semiquad.control.transverse", "semiquad.control.riccati", "semiquad.control.closed_loop", "semiquad.vhc.orbit")
 PERIODS = 2.0  # closed-loop run length [orbit periods]
+
+
+@dataclass(frozen=True)
+class SetChoiceError(SemiQuadError, ValueError):
+    """The Control tab names a constraint set the gait does not have."""
 
 
 @dataclass(frozen=True)
@@ -89,9 +95,7 @@ def run_controller(robot: Robot, result: GaitResult, *, Q: float, R: float, pert
 
     segs = [s for s in result.segments if set_name is None or s.label == set_name]
     if not segs:
-        from semiquad.errors import SemiQuadError
-
-        raise SemiQuadError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
+        raise SetChoiceError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
     seg = segs[0]
     cs = seg.constraints
     robot = seg.robot  # mirrored sets run on the mirrored model
@@ -122,11 +126,9 @@ def run_region(result: GaitResult, *, Q: float, R: float, set_name: str | None =
     from semiquad.control.region import joint_offset_limits
     from semiquad.control.report import limits_markdown
     from semiquad.control.riccati import transverse_weights
-    from semiquad.errors import SemiQuadError
-
     segs = [s for s in result.segments if set_name is None or s.label == set_name]
     if not segs:
-        raise SemiQuadError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
+        raise SetChoiceError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
     seg = segs[0]
     Qm, Rm = transverse_weights(seg.robot.n)
     report(progress, 0.02, f"designing the controller of {seg.label}")

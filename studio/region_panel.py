@@ -23,7 +23,7 @@ class RegionPanel:
 
     def __init__(self, studio: PanelHost, tab: Any, set_choice: Any):
         self.studio, self.set_choice = studio, set_choice
-        self.markdown = ""  # the last table shown (tests)
+        self.markdown = ""  # the last table computed (tests)
         self.bisections = 3  # resolution 1.5 / 2^3 (tests may ask for fewer)
         gui = studio.server.gui
         with tab:
@@ -31,7 +31,8 @@ class RegionPanel:
         with folder:
             gui.add_markdown("Largest offset of each coordinate alone, of either sign, from the set's rest point "
                              "that converges (distance to the orbit < 1e-2 after 4 periods); 3 bisections up to "
-                             "1.5 rad or rad/s. About a minute per controller.")
+                             "1.5 rad or rad/s. Measured: C1 about 40 s, C2 about 2.5 min (both controllers, "
+                             "on a shared 2-core machine).")
             self.start = gui.add_button("Compute region of attraction", icon=viser.Icon.TARGET)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
@@ -47,7 +48,7 @@ class RegionPanel:
         if good is None or self.studio.stale:
             self.info.content = "refused: the current design has no computed gait"
             return False
-        gait, d = good.gait, good.design
+        gait, d, rev = good.gait, good.design, good.revision
         names = controller.set_names(gait)
         name = self.set_choice.value if self.set_choice.value in names else names[0]
         bisections = self.bisections
@@ -60,7 +61,7 @@ class RegionPanel:
                                               progress=progress, cancel=cancel)
             except Cancelled:
                 return None
-            return name, d.Q, d.R, table
+            return name, d.Q, d.R, rev, table
 
         self.progress.value, self.progress.visible = 0.0, True  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.stop.disabled = False
@@ -72,7 +73,12 @@ class RegionPanel:
         self.progress.value = 100.0 * fraction  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.info.content = f"region of attraction: {message} ..."
 
-    def _on_done(self, out: tuple[str, float, float, str] | None, cancelled: bool) -> None:
+    def design_changed(self) -> None:
+        """A newer design is on screen: the table on the tab is marked as the older design's."""
+        if self.markdown and not self.task.running and not self.info.content.startswith("(older design)"):
+            self.info.content = f"(older design: compute again for the current one)\n\n{self.markdown}"
+
+    def _on_done(self, out: tuple[str, float, float, int, str] | None, cancelled: bool) -> None:
         with self.studio.server.atomic():
             self.progress.visible = False
             self.stop.disabled = True
@@ -81,9 +87,12 @@ class RegionPanel:
                 if self.markdown:
                     self.info.content += "\n\n" + self.markdown
                 return
-            name, Q, R, table = out
-            self.markdown = f"**{name}**, Q = {Q:.3g}, R = {R:.3g} x default\n\n{table}"
+            name, Q, R, rev, table = out
+            self.markdown = f"**{name}**, Q = {Q:.3g}, R = {R:.3g} x default (design revision {rev})\n\n{table}"
             self.info.content = self.markdown
+            good = self.studio.good
+            if good is None or good.revision != rev:
+                self.design_changed()
 
     def _on_error(self, message: str) -> None:
         self.progress.visible = False

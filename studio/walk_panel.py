@@ -132,6 +132,14 @@ class WalkPanel:
         kind = CONTROLLER_KINDS[self.controller.value]
         in_mujoco = self.engine.value == ENGINES[1]
         noise, delay = float(self.noise.value), bool(self.delay.value)
+        if in_mujoco and eps > 0:
+            self.info.content = ("walk refused: the start perturbation applies to the own model only; set it to 0 "
+                                 "for MuJoCo (its perturbations: sensor noise and delay)")
+            return False
+        if not in_mujoco and (noise > 0 or delay):
+            self.info.content = ("walk refused: sensor noise and delay apply to MuJoCo only; choose that engine or "
+                                 "set them off")
+            return False
         robot = self.studio.robot
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
         cached = self._plan

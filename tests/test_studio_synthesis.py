@@ -380,3 +380,24 @@ def test_walk_in_mujoco_plays_with_its_measured_forces(fresh):
     play.source.value = "walk"
     assert play.time.max == pytest.approx(round(tr.duration, 2))
     play.source.value = "gait"
+
+
+def test_walk_options_of_the_other_engine_are_refused(fresh):
+    """A perturbation of the start is the own model's, noise and delay MuJoCo's: asking for the other
+    engine's option is refused with what to do, and nothing starts."""
+    wp = fresh.walk_panel
+    try:
+        wp.engine.value, wp.perturbation.value = "MuJoCo (compliant contacts)", 0.01
+        assert not wp.start_walk() and "own model only" in wp.info.content and not wp.task.running
+        wp.engine.value, wp.perturbation.value, wp.delay.value = "own 7-DOF model", 0.0, True
+        assert not wp.start_walk() and "MuJoCo only" in wp.info.content and not wp.task.running
+    finally:
+        wp.engine.value, wp.perturbation.value, wp.delay.value = "own 7-DOF model", 0.0, False
+
+
+def test_a_region_table_of_an_older_design_says_so(fresh):
+    rp = fresh.region_panel
+    rp.markdown, rp.info.content = "**C1** table", "**C1** table"
+    fresh.edit("R", 0.5)
+    assert fresh.wait_idle(TIMEOUT)
+    assert rp.info.content.startswith("(older design") and rp.markdown in rp.info.content

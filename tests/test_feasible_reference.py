@@ -156,3 +156,20 @@ def test_a_landing_load_the_dynamics_cannot_give_is_refused(touchdown):
     with pytest.raises(DoubleSupportError, match="landing foot 3"):
         plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu, landing=1,
                                       landing_margin=3.0, ramp=0.3, max_iterations=200)
+
+
+def test_a_singular_projection_or_bad_margin_is_a_double_support_diagnosis(touchdown, monkeypatch):
+    """Linear algebra that fails inside the planner (a singular feet Jacobian) reaches the caller as
+    DoubleSupportError, the walk's diagnosis, never as numpy's LinAlgError; a margin of 0 is refused."""
+    import semiquad.walk.lead_in as lead_in
+
+    plan, X0, goal = touchdown
+    with pytest.raises(DoubleSupportError, match="margin, clearance"):
+        plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu, margin=0.0)
+
+    def singular(*a, **k):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(lead_in, "project_to_chain_batch", singular)
+    with pytest.raises(DoubleSupportError, match="full-rank feet Jacobian"):
+        plan_feasible_reconfiguration(plan.model, X0, goal, duration=T, mu=plan.mu)

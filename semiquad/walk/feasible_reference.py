@@ -136,6 +136,9 @@ def plan_feasible_reconfiguration(
     """
     if not (np.isfinite(duration) and duration > 0 and 0 < lead <= duration):
         raise DoubleSupportError(f"duration, lead: expected 0 < lead <= duration, found {duration!r}, {lead!r}")
+    if not (margin > 0 and clearance > 0 and landing_margin >= 0):
+        raise DoubleSupportError(f"margin, clearance, landing_margin: expected > 0, > 0, >= 0, found {margin!r}, "
+                                 f"{clearance!r}, {landing_margin!r}")
     X0 = np.asarray(X_start, dtype=float)
     feet = feet_positions(model, X0)
     Xg, Xg_p, path = straight_path(model, X0, X_goal)

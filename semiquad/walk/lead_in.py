@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import project_to_chain_batch
+from semiquad.walk.closed_chain import DoubleSupportError, project_to_chain_batch
 from semiquad.walk.ds_kernel import kernel
 from semiquad.walk.force_distribution import distribute
 
@@ -84,7 +84,6 @@ class LeadInConstraints:
         self.margin = np.broadcast_to(np.asarray(margin, dtype=float), (len(t), 2))  # (N, 2) [N]
         self.D1, self.D2 = spline_matrices(t)
         self.K = B.shape[1]
-        self._last: tuple[bytes, NDArray[np.float64], NDArray[np.float64] | None] | None = None
 
     def poses(self, c: NDArray[np.float64], *, tangents: bool = False):
         """X (N, 7), and with ``tangents`` dX_k/dG_k along the joint angles (N - 2, 7, 5)."""
@@ -92,16 +91,29 @@ class LeadInConstraints:
         G[:, 2:] += self.B[1:-1] @ np.reshape(c, (5, self.K)).T
         E = np.zeros((len(G), 7, 5))
         E[:, 2:, :] = np.eye(5)
-        Xi, T = project_to_chain_batch(self.model, G, self.feet, E if tangents else None)
+        try:
+            Xi, T = project_to_chain_batch(self.model, G, self.feet, E if tangents else None)
+        except np.linalg.LinAlgError as e:
+            raise DoubleSupportError(f"projecting the lead-in's poses onto the closed chain: expected a full-rank "
+                                     f"feet Jacobian, found a singular one ({e})") from e
         return np.concatenate([self.X0[None], Xi, self.Xg[None]]), T
 
     def values(self, c: NDArray[np.float64]) -> NDArray[np.float64]:
+        """g(c), shape (2 N + 4 (N - 2),): the margins' block (N, 2) in units of the margin asked, then
+        the heights' block (N - 2, 4) in units of the clearance (module doc of feasible_reference)."""
         Xs, _ = self.poses(c)
         return self._values(Xs)
 
+    def _margins(self, Xs, dXs, ddXs) -> NDArray[np.float64]:
+        try:
+            return margins(self.model, Xs, dXs, ddXs, self.mu)
+        except np.linalg.LinAlgError as e:
+            raise DoubleSupportError(f"the feet's force distribution: expected a regular factorization, found a "
+                                     f"singular one ({e})") from e
+
     def _values(self, Xs):
         dXs, ddXs = self.D1 @ Xs, self.D2 @ Xs
-        m = margins(self.model, Xs, dXs, ddXs, self.mu) / self.margin - 1.0
+        m = self._margins(Xs, dXs, ddXs) / self.margin - 1.0
         h = self.model.joint_positions(Xs[1:-1])[:, 1:-1, 1] - self.clearance
         return np.concatenate([m.ravel(), h.ravel() / self.clearance])
 
@@ -114,7 +126,11 @@ class LeadInConstraints:
         dX[1:-1] = (T[:, :, :, None] * self.B[1:-1, None, None, :]).reshape(N - 2, 7, 5 * K)
         d1 = np.einsum("kl,lac->kac", self.D1, dX)
         d2 = np.einsum("kl,lac->kac", self.D2, dX)
-        Jm = margin_jacobians(self.model, Xs, self.D1 @ Xs, self.D2 @ Xs, self.mu)  # (N, 2, 21)
+        try:
+            Jm = margin_jacobians(self.model, Xs, self.D1 @ Xs, self.D2 @ Xs, self.mu)  # (N, 2, 21)
+        except np.linalg.LinAlgError as e:
+            raise DoubleSupportError(f"the margins' derivatives: expected a regular force distribution near "
+                                     f"every pose, found a singular one ({e})") from e
         gm = (np.einsum("kra,kac->krc", Jm[:, :, :7], dX) + np.einsum("kra,kac->krc", Jm[:, :, 7:14], d1)
               + np.einsum("kra,kac->krc", Jm[:, :, 14:], d2))
         Jy = self.model.joint_jacobians(Xs[1:-1])[:, 1:-1, 1, :]  # (N - 2, 4, 7)

@@ -142,11 +142,12 @@ class _Walker:
             else:
                 return self.ds.command(t - self.t_td, meas.X, meas.dX).u
         p = self.plan
-        ctrl = p.controllers[self.segs[self.j]]
+        k = self.segs[self.j]
+        ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_coordinates(meas.X, meas.dX, self.stance)
         q = on_branch(q, orb.theta0)
-        u, _, x, tau = ctrl.evaluate(0.0, q, dq)
+        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, q, dq)  # the compiled one-state path
         self.x_perp = x
         if float(orb.signed_phase(tau)) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1

@@ -132,3 +132,36 @@ def test_step_kind_is_optional_and_checked_in_the_file(semiquad_robot, leap):
     d["step"] = "hop"
     with pytest.raises(GaitFileError, match="'step' expected one of"):
         loads_gait(json.dumps(d))
+
+
+def test_com_margin_criterion_and_constraint(semiquad_robot):
+    """The COM margin (docs/mujoco.md): on the thesis design the COM is behind the stance foot at the
+    start and at touchdown (outside the feet), recomputed here from the joint masses by hand; asked
+    for >= 30 mm the design is infeasible and says why, while unconstrained it stays feasible."""
+    from semiquad.synthesis.optimize import com_margin
+
+    prob = StepProblem(kind="balanced", criteria={"com_margin": 1.0})
+    ev = StepEvaluator(semiquad_robot, prob)
+    e = ev.evaluate(ev.thesis_x0())
+    assert e.feasible
+    g = e.result
+    r, p = semiquad_robot, semiquad_robot.params
+    want = np.inf
+    for q in (g.segments[0].profile.q[0], g.segments[1].profile.q[-1]):
+        P = r.joint_positions(q)
+        # the COM by hand: link k's COM on the segment P_k -> P_k+1 at c_k from P_k
+        u = (P[1:] - P[:-1]) / p.l[:, None]
+        xc = float(np.sum(p.m * (P[:-1, 0] + p.com_distance * u[:, 0])) / p.m.sum())
+        want = min(want, xc - P[0, 0], P[-1, 0] - xc)
+    assert com_margin(r, g.segments[0].profile.q[0], g.segments[1].profile.q[-1]) == pytest.approx(want, abs=1e-12)
+    assert e.criteria["com_margin"] == pytest.approx(-want, abs=1e-12)
+    assert e.score == pytest.approx(-want, abs=1e-12)
+    assert -0.010 < want < -0.004  # behind the stance foot: -8.9 mm at touchdown
+    strict = StepEvaluator(r, StepProblem(kind="balanced", min_com_margin=0.03))
+    bad = strict.evaluate(strict.thesis_x0())
+    assert not bad.feasible
+    assert any("centre of mass" in m and "expected >= 30.0 mm" in m for m in bad.reasons)
+    high = StepEvaluator(r, StepProblem(kind="balanced", min_joint_height=0.2)).evaluate(ev.thesis_x0())
+    assert not high.feasible and any("knee or hip" in m for m in high.reasons)
+    low = StepEvaluator(r, StepProblem(kind="balanced", min_joint_height=0.0)).evaluate(ev.thesis_x0())
+    assert low.feasible

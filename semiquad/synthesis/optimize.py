@@ -13,7 +13,10 @@ at dtheta = 0, as the thesis's gait does) to a second set that runs to the swing
 
 Criteria (minimised; weighted sum): ``max_speed_sum`` max_t sum_i |dq_i| [rad/s];
 ``impact_speed`` |vertical swing-foot speed| at touchdown [m/s]; ``reach`` minus the swing foot's
-greatest forward position [m]; ``step_length`` |step length - target| [m].
+greatest forward position [m]; ``step_length`` |step length - target| [m]; ``com_margin`` minus the
+least horizontal distance of the centre of mass inside the feet at the step's start and touchdown [m]
+(:func:`com_margin`: a double support can only carry a pose whose COM lies between the feet, and
+only with a margin when the feet's contact is compliant, docs/mujoco.md).
 
 Constraints (a design that violates one scores PENALTY and more, so any feasible design beats any
 infeasible one): the feasibility report of :func:`~semiquad.vhc.gait.compute_gait` (contact, friction,
@@ -22,6 +25,8 @@ torques, continuity at the switch; touchdown velocity by the gait's step kind, `
 a ``leap`` must reach touchdown (or turn with the foot within LAND_TOL = 2 mm of the ground); a
 ``balanced`` step must too, and must be abortable there (from
 rest at touchdown the second set rocks back: its reduced dynamics accelerate away from the ground).
+Optional: ``min_com_margin`` (:func:`com_margin` >= it) and ``min_joint_height`` (the knees and hips
+at least that high along the step; the report checks only the swing foot).
 
 :func:`optimize_step` runs scipy's differential evolution (seeded) or a seeded random search (the
 benchmark's peer) with ``progress(fraction, message)`` after each generation and a ``cancel``
@@ -59,7 +64,8 @@ from semiquad.vhc.gait import (
 from semiquad.vhc.gaitfile import GaitDocument
 from semiquad.vhc.reduced import ReducedDynamicsError, acceleration, half_swing
 
-__all__ = ["CRITERIA", "OptimizeError", "StepEvaluation", "StepEvaluator", "StepProblem", "StepResult", "optimize_step"]
+__all__ = ["CRITERIA", "OptimizeError", "StepEvaluation", "StepEvaluator", "StepProblem", "StepResult", "com_margin",
+           "optimize_step"]
 
 PENALTY = 1e3
 LAND_TOL = 2e-3  # [m] a second set that turns with the foot this close to the ground has landed
@@ -197,7 +203,19 @@ class StepEvaluator:
             back = float(acceleration(self.robot, seg1.constraints, sw.theta_end, 0.0))
             if back * sw.direction >= 0:
                 reasons.append("not abortable: from rest at touchdown the second set does not rock back")
+        margin = com_margin(self.robot, prof[0].q[0], prof[1].q[-1])
+        if p.min_com_margin is not None and margin < p.min_com_margin:
+            viol += 100.0 * (p.min_com_margin - margin)
+            reasons.append(f"centre of mass {1e3 * margin:.1f} mm inside the feet at the start or touchdown, "
+                           f"expected >= {1e3 * p.min_com_margin:.1f} mm")
+        if p.min_joint_height is not None:
+            low = min(float(np.min(self.robot.joint_positions(q)[1:-1, 1])) for pr in prof for q in pr.q)
+            if low < p.min_joint_height:
+                viol += 100.0 * (p.min_joint_height - low)
+                reasons.append(f"a knee or hip {1e3 * low:.1f} mm above the ground, expected >= "
+                               f"{1e3 * p.min_joint_height:.1f} mm")
         values = {
+            "com_margin": -margin,
             "max_speed_sum": float(max(np.max(np.sum(np.abs(pr.dq), axis=1)) for pr in prof)),
             "impact_speed": float(abs(prof[1].swing_foot_velocity[-1, 1])),
             "reach": -float(max(np.max(pr.swing_foot[:, 0]) for pr in prof) - self.foot0[0]),
@@ -223,6 +241,20 @@ class StepEvaluator:
                 x.append(e)
         x += [0.0] * (2 * (p.c1.n - 1))
         return np.clip(np.array(x), *np.array(p.bounds()).T)
+
+
+def com_margin(robot: Robot, *poses: npt.ArrayLike) -> float:
+    """The least horizontal distance of the centre of mass inside the two feet over the given pinned
+    poses q (n,) [rad] (both feet on the ground there): min over poses of min(x_c - x_P0, x_Pn - x_c) [m],
+    with P_0 the stance foot and P_n the swing foot (the feet in x order for a forward step). Negative:
+    the COM is outside the feet (the thesis gait's start and touchdown: -4.9 and -8.9 mm, behind the
+    stance foot). At rest the swing foot then carries W margin / l of the weight W (feet l apart)."""
+    out = math.inf
+    for q in poses:
+        P = robot.joint_positions(q)
+        x = float(robot.com(q)[0])
+        out = min(out, x - float(P[0, 0]), float(P[-1, 0]) - x)
+    return out
 
 
 def _wrap(a: float) -> float:

@@ -14,7 +14,7 @@ from semiquad.errors import SemiQuadError
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints
 from semiquad.vhc.gait import C1_DEFINITION
 
-CRITERIA = ("max_speed_sum", "impact_speed", "reach", "step_length")
+CRITERIA = ("max_speed_sum", "impact_speed", "reach", "step_length", "com_margin")
 
 
 class OptimizeError(SemiQuadError, ValueError):
@@ -37,6 +37,11 @@ class StepProblem:
         bend_bounds: bounds of the cubic's deviations from the straight line [rad].
         c1, c1_theta0: the fixed elevating set and its start from rest [rad].
         mu: friction coefficient of the feasibility checks.
+        min_com_margin: if set, the centre of mass must lie at least this far inside the two feet,
+            horizontally, at the step's start and at its touchdown (both feet down there) [m]; see
+            :func:`~semiquad.synthesis.optimize.com_margin`. None: not constrained.
+        min_joint_height: if set, every joint point between the feet (knees, hips) stays at least
+            this high above the ground along the whole step [m]. None: not constrained.
     """
 
     kind: Literal["leap", "balanced"] = "leap"
@@ -56,6 +61,8 @@ class StepProblem:
                                                                          name="C1"))
     c1_theta0: float = cast(float, C1_DEFINITION["theta0"])
     mu: float = 0.6
+    min_com_margin: float | None = None
+    min_joint_height: float | None = None
 
     def __post_init__(self):
         if self.kind not in ("leap", "balanced"):

@@ -213,3 +213,16 @@ def test_the_walks_fast_paths_equal_the_models(plan):
             q0, dq0 = stance_coordinates(X, dX, stance)
             np.testing.assert_allclose(q, on_branch(q0, plan.controllers[k].orbit.theta0), atol=1e-12)
             np.testing.assert_allclose(dq, dq0, atol=1e-12)
+
+
+def test_motor_limits_are_reported_and_can_be_applied(plan, two_steps):
+    """Every step records the largest torque it applied. The shipped walk asks more of a motor than the
+    robot file's tau_max in its double support (docs/mujoco.md); saturated there (saturate=True, as
+    MuJoCo's motors are) it never applies more, and the walk says where the feet would slip instead
+    of reporting 'ok'."""
+    tau = plan.tau_max
+    assert tau is not None
+    assert two_steps.status == "ok" and max(r.max_torque for r in two_steps.steps) > tau.max()
+    sat = simulate_walk(plan, 2, sample_dt=0.05, saturate=True)
+    assert all(r.max_torque <= tau.max() + 1e-12 for r in sat.steps)
+    assert sat.status != "ok" and "friction cone" in sat.status, sat.status

@@ -26,9 +26,12 @@ def walk_report(
     controller: str = "hybrid",
     return_map: bool = False,
     scan: bool = False,
+    saturate: bool = False,
     log=None,
 ) -> dict:
     """The walk's numbers as a JSON-ready dict (see the module docstring).
+
+    saturate: the motors saturate at the robot file's tau_max (``simulate_walk(saturate=True)``).
 
     offset: standard deviation of random offsets of q2..q5 at the start [rad] (``seed``), their
     sign chosen so that the swing foot starts above the ground (:func:`semiquad.walk.lifting_offset`).
@@ -38,7 +41,10 @@ def walk_report(
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
     plan = design_walk(controller=controller)  # type: ignore[arg-type]
-    out: dict = {"controller": controller, "steps_asked": steps, "offset_std_rad": offset, "seed": seed}
+    out: dict = {"controller": controller, "steps_asked": steps, "offset_std_rad": offset, "seed": seed,
+                 "saturate": saturate}
+    tau = plan.tau_max
+    out["tau_max"] = None if tau is None else tau.tolist()
     if plan.hybrid is not None:
         sol = plan.hybrid.solution
         out["hybrid"] = {
@@ -55,7 +61,7 @@ def walk_report(
 
     def run(q0, label):
         return simulate_walk(
-            plan, steps, q_offset=q0, sample_dt=0.05,
+            plan, steps, q_offset=q0, sample_dt=0.05, saturate=saturate,
             progress=lambda f, msg: say(f"{label}: {msg}"),
         )
 
@@ -148,10 +154,17 @@ def _print(rep: dict) -> None:
         print(f"  hybrid cycle multipliers |mu|: {mu}  (Riccati sweeps {h['sweeps']}, "
               f"residual {max(h['riccati_residuals']):.2g}, jump residual {h['jump_residual']:.2g})")
     print(f"status: {rep['status']}; {len(rep['steps'])} of {rep['steps_asked']} steps")
-    print(" step stance  single support [s] (nominal)  step length [m] (nominal)  |x_perp| touchdown")
+    print(" step stance  single support [s] (nominal)  step length [m] (nominal)  |x_perp| touchdown  max |u| [N m]")
     for r in rep["steps"]:
         print(f" {r['index'] + 1:4d} {r['stance']:6s}  {r['single_support_time']:8.4f} ({r['nominal_single_support_time']:.4f})"
-              f"          {r['step_length']:.5f} ({r['nominal_step_length']:.5f})        {r['x_perp_touchdown']:.3g}")
+              f"          {r['step_length']:.5f} ({r['nominal_step_length']:.5f})        {r['x_perp_touchdown']:.3g}"
+              f"            {r['max_torque']:.3g}")
+    tau = rep.get("tau_max")
+    limit = max(tau) if tau else float("inf")
+    over = [r["index"] + 1 for r in rep["steps"] if r["max_torque"] > limit]
+    if over and not rep.get("saturate"):
+        print(f"note: steps {over} ask more than the robot file's tau_max ({limit:g} N m); --saturate applies "
+              "the limit")
     if "errors" in rep:
         print(" against the unperturbed walk:  step  step length error [m]  timing error [s]")
         for e in rep["errors"]:
@@ -207,7 +220,7 @@ def _cmd_walk(args) -> int:
         return 0 if rep["status"] == "ok" else 1
     rep = walk_report(
         steps=args.steps, offset=args.offset, seed=args.seed, controller=args.controller,
-        return_map=args.return_map, scan=args.scan, log=lambda m: print(m, file=sys.stderr),
+        return_map=args.return_map, scan=args.scan, saturate=args.saturate, log=lambda m: print(m, file=sys.stderr),
     )
     _print(rep)
     if args.json:
@@ -234,4 +247,6 @@ def register_cli(sub) -> None:
     p.add_argument("--noise", type=float, default=0.0,
                    help="MuJoCo: std of the measurement noise on X [rad, m] (default 0; dX gets 10x it per s)")
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
+    p.add_argument("--saturate", action="store_true",
+                   help="own model: the motors saturate at the robot file's tau_max (MuJoCo's always do)")
     p.set_defaults(func=_cmd_walk)

@@ -123,7 +123,7 @@ class _Walker:
             ds_plan = fr.plan
         except (DoubleSupportError, WalkError) as e:
             raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
-        self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin)
+        self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
         self.phase = "DS"
         self.t_td = t
         self.t_ds_end = t + p.ds_duration + p.ds_settle

@@ -63,6 +63,9 @@ class DoubleSupportController:
         model, plan: the 7-DOF model and the reference. kp [1/s^2], kd [1/s]: task gains.
         mu: friction coefficient. margin: required cone margin [N] before the QP relaxes tracking.
         compiled: the distribution's linear algebra in the compiled kernel where available.
+        tau_max: the motors' limits (4,) [N m] in joint order (the robot file's), or None: the
+            torque is saturated there, as a motor would (the predicted reactions are the
+            unsaturated command's).
     """
 
     model: FloatingModel
@@ -72,6 +75,7 @@ class DoubleSupportController:
     mu: float = 0.6
     margin: float = 0.3
     compiled: bool = True
+    tau_max: NDArray[np.float64] | None = None
 
     def command(self, t: float, X: npt.ArrayLike, dX: npt.ArrayLike) -> DoubleSupportCommand:
         """Torques and predicted reactions at (t, X, dX) (eq. DS1)."""
@@ -92,6 +96,8 @@ class DoubleSupportController:
         e[2:] = [math.remainder(v, TWO_PI) for v in e[2:].tolist()]  # wrapped to [-pi, pi], exactly
         ddXc = ddXr + self.kd * (dXr - dX) + self.kp * e
         cmd = distribute(self.model, X, dX, ddXc, mu=self.mu, margin=self.margin, compiled=self.compiled)[0]
+        if self.tau_max is not None:
+            cmd = cmd._replace(u=np.clip(cmd.u, -self.tau_max, self.tau_max))
         return cmd, e
 
 

@@ -71,6 +71,12 @@ class WalkPlan:
         return self._schedules[k]
 
     @property
+    def tau_max(self) -> NDArray[np.float64] | None:
+        """The motors' torque limits (n-1,) [N m] in joint order (the robot file's), or None."""
+        lim = self.robot.params.limits.tau_max
+        return None if lim is None else np.asarray(lim, dtype=float)
+
+    @property
     def gait(self) -> GaitResult:
         return self.cycle.gait
 

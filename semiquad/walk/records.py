@@ -23,8 +23,9 @@ class StepRecord(NamedTuple):
     [m] and speed [m/s]; impulse_margin_hind/front [N s] (mu Lambda_y - |Lambda_x|; nan for no
     impulse); energy_loss [J]; ds_margin_hind/front: least double-support force margins [N];
     stance_margin: least single-support stance-force margin mu F_y - |F_x| [N]; x_perp_touchdown:
-    |x_perp|_inf at touchdown for the last segment's orbit; liftoff_error: |X - goal|_inf at lift-off.
-    Build it with keywords.
+    |x_perp|_inf at touchdown for the last segment's orbit; liftoff_error: |X - goal|_inf at lift-off;
+    max_torque: the largest |u| applied at the step's samples [N m] (at most the robot file's
+    tau_max when the walk saturates, ``simulate_walk(saturate=True)``). Build it with keywords.
     """
 
     index: int  # type: ignore[assignment]  # shadows tuple.index: the step table's first column
@@ -47,6 +48,7 @@ class StepRecord(NamedTuple):
     stance_margin: float
     x_perp_touchdown: float
     liftoff_error: float
+    max_torque: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)

@@ -87,30 +87,36 @@ class _Supported(Exception):
 
 def _single_supports(
     plan: WalkPlan, trace: _Trace, n: int, gs: int, X: NDArray[np.float64], dX: NDArray[np.float64], t: float,
-    *, first_step: int, sample_dt: float, cancel: threading.Event | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float, str, float]:
+    *, first_step: int, sample_dt: float, cancel: threading.Event | None, tau_max: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, str, float, float]:
     """The single-support segments of gait step ``gs`` (walk step n): (X, dX, t, touchdown kind,
-    least stance margin) at touchdown. Raises _Supported with the status when a segment fails."""
+    least stance margin, largest |u| at the samples [N m]) at touchdown. Raises _Supported with the
+    status when a segment fails."""
     stance = plan.stances[gs]
     segs = plan.steps[gs]
-    kind, margin = "ground", np.inf
+    kind, margin, umax = "ground", np.inf, 0.0
     for j, k in enumerate(segs):
         if cancelled(cancel):
             raise _Supported("cancelled")
         until = "touchdown" if j == len(segs) - 1 else "switch"
         seg = plan.gait.segments[k]
-        r = SingleSupport(plan.model, plan.controllers[k], stance, plan.mu, plan.schedule(k)).run(
+        ss = SingleSupport(plan.model, plan.controllers[k], stance, plan.mu, plan.schedule(k), tau_max=tau_max)
+        r = ss.run(
             X, dX, t, until=until, nominal_duration=seg.swing.duration, sample_dt=sample_dt,
             held=plan.held_liftoff and j == 0 and n + first_step > 0,
         )
         trace.add(r.t, r.Xs, r.dXs, seg.label)
         margin = min(margin, r.stance_margin)
+        umax = max([umax] + [float(np.max(np.abs(ss.torque(a, b)))) for a, b in zip(r.Xs, r.dXs)])
         X, dX, t = r.X, r.dX, float(r.t[-1])
         if r.end not in ENDS_OK or (until == "switch" and r.end != "switch"):
             raise _Supported(f"step {n}, segment {seg.label}: {r.end}")
         if until == "touchdown":
             kind = "ground" if r.end == "touchdown" else "turning"
-    return X, dX, t, kind, margin
+    return X, dX, t, kind, margin, umax
+
+
+CONE_TOLERANCE = 1e-6  # [N] a double support whose least cone margin mu F_y - |F_x| is below -this slips
 
 
 @single_threaded_blas()
@@ -126,6 +132,7 @@ def walk_from(
     t0: float = 0.0,
     final_ds: bool = True,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
+    saturate: bool = False,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> tuple[WalkResult, tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -135,9 +142,10 @@ def walk_from(
     ``progress(fraction, message)`` as each segment starts; ``cancel`` is looked at before each
     segment and each double support: once set, the walk ends there with status 'cancelled' and the
     steps so far. ``final_ds=False`` stops at the last touchdown (the return map's end).
-    ``warm_starts``: see :func:`simulate_walk`.
+    ``warm_starts``, ``saturate``: see :func:`simulate_walk`.
     """
     warm = dict(plan.ds_warm_starts) if warm_starts is None else warm_starts
+    tau_max = plan.tau_max if saturate else None
     m = plan.model
     ns = len(plan.steps)
     trace = _Trace()
@@ -151,13 +159,14 @@ def walk_from(
         sw = swing_point(stance, m.n)
         t_start = t
         swing_x0 = float(m.joint_positions(X)[sw, 0])
-        kind, margin_ss = "ground", np.inf
+        kind, margin_ss, umax_ss = "ground", np.inf, 0.0
         try:
             if start == "touchdown" and n == 0:
                 swing_x0 = float("nan")
             else:
-                X, dX, t, kind, margin_ss = _single_supports(
-                    plan, trace, n, gs, X, dX, t, first_step=first_step, sample_dt=sample_dt, cancel=cancel
+                X, dX, t, kind, margin_ss, umax_ss = _single_supports(
+                    plan, trace, n, gs, X, dX, t, first_step=first_step, sample_dt=sample_dt, cancel=cancel,
+                    tau_max=tau_max,
                 )
         except _Supported as e:
             status = str(e)
@@ -188,7 +197,7 @@ def walk_from(
             )
             warm[nxt] = fr.coefficients
             ds_plan = fr.plan
-            ctrl = DoubleSupportController(m, ds_plan, mu=plan.mu, margin=plan.ds_margin)
+            ctrl = DoubleSupportController(m, ds_plan, mu=plan.mu, margin=plan.ds_margin, tau_max=tau_max)
             ds = simulate_double_support(ctrl, X, imp.dX_plus, dt=4e-3, settle=plan.ds_settle, lifting=None)
         except DoubleSupportError as e:
             status = f"step {n}, double support: {e}"
@@ -206,9 +215,16 @@ def walk_from(
             energy_loss=imp.energy_loss, ds_margin_hind=float(ds.margin_hind.min()),
             ds_margin_front=float(ds.margin_front.min()), stance_margin=margin_ss, x_perp_touchdown=xp,
             liftoff_error=float(np.max(np.abs(e))),
+            max_torque=max(umax_ss, float(np.max(np.abs(ds.u)))),
         ))
         if ds.status != "ok":
             status = f"step {n}, double support: {ds.status}"
+            break
+        least = float(min(ds.margin_hind.min(), ds.margin_front.min()))
+        if least < -CONE_TOLERANCE:  # the own model holds the feet; a real foot would slide
+            k = int(np.argmin(np.minimum(ds.margin_hind, ds.margin_front)))
+            status = (f"step {n}, double support: a foot's reaction left its friction cone at t = "
+                      f"{t + float(ds.t[k]):.3f} s (cone margin {least:.3g} N, expected >= 0): it would slip")
             break
         t = t + float(ds.t[-1])
         X, dX = ds.X[-1], ds.dX[-1]
@@ -263,6 +279,7 @@ def simulate_walk(
     dq_offset: npt.ArrayLike | None = None,
     sample_dt: float = 0.02,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
+    saturate: bool = False,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> WalkResult:
@@ -279,6 +296,10 @@ def simulate_walk(
             therefore depends only on its arguments (SLSQP's answer depends on where it starts: a
             walk that wrote its plans back into the plan changed every later walk of it). Pass one
             dict to several walks to keep their plans warm.
+        saturate: the motors saturate at the robot file's tau_max (as in MuJoCo). Off by default:
+            the shipped walk's double support after a front step asks 20.77 N m of a 20 N m motor
+            (``StepRecord.max_torque``), and saturated there it loses the front foot's cone
+            (margin -8.2 N, measured); see docs/mujoco.md.
         progress: ``progress(fraction, message)`` as each step starts (:mod:`semiquad.progress`).
         cancel: looked at before each segment and each double support; once set the walk stops with
             status 'cancelled', keeping the completed steps.
@@ -297,6 +318,6 @@ def simulate_walk(
     X, dX = floating_from_pinned(plan.robot, seg.profile.q[0] + qo, seg.profile.dq[0] + dqo)
     check_start(plan, X, dX)
     return walk_from(
-        plan, X, dX, n_steps=int(steps), sample_dt=sample_dt, warm_starts=warm_starts, progress=progress,
-        cancel=cancel,
+        plan, X, dX, n_steps=int(steps), sample_dt=sample_dt, warm_starts=warm_starts, saturate=saturate,
+        progress=progress, cancel=cancel,
     )[0]

@@ -82,9 +82,10 @@ class SingleSupport:
 
     def __init__(
         self, model: FloatingModel, controller: TransverseController, stance: Stance, mu: float,
-        schedule: GainSchedule | None = None,
+        schedule: GainSchedule | None = None, tau_max: NDArray[np.float64] | None = None,
     ):
         self.m, self.ctrl, self.stance, self.mu = model, controller, stance, mu
+        self.tau_max = tau_max  # (n-1,) [N m] in joint order, or None: no saturation
         self.nd = model.ndof
         self.sw = swing_point(stance, model.n)
         self.lo, self.hi = controller.orbit.theta_range
@@ -118,9 +119,10 @@ class SingleSupport:
         return q, self._L @ dX
 
     def torque(self, X: NDArray[np.float64], dX: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Joint torques (n-1,) [N m] of the transverse controller (eq. 73)."""
+        """Joint torques (n-1,) [N m] of the transverse controller (eq. 73), saturated at ``tau_max``."""
         q, dq = self.coords(X, dX)
-        return joint_torques(self._torque(0.0, q, dq), self.stance)
+        u = joint_torques(self._torque(0.0, q, dq), self.stance)
+        return u if self.tau_max is None else np.clip(u, -self.tau_max, self.tau_max)
 
     def phase_left(self, t: float, x: NDArray[np.float64]) -> float:
         """T/2 minus the projected phase (signed, :meth:`~semiquad.vhc.orbit.Orbit.signed_phase`):

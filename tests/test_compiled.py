@@ -105,6 +105,52 @@ def test_pinned_reduced_terms_compiled_equal_numpy_and_the_definition(any_robot,
         np.testing.assert_allclose(a, b[0, 0], rtol=0, atol=1e-12 * _scale(b))
 
 
+def _curve_definition(robot, q, d1, d2):
+    """The CurveTerms from the separate generated functions: eqs. (12)-(13) from M, C and G, the swing
+    foot, its Jacobian, the COM, and J_m = sum_k m_k J_k with its velocity product."""
+    M = robot.mass_matrix(q)
+    mv = lambda A, x: np.einsum("...ij,...j->...i", A, x)  # noqa: E731
+    m = robot.params.m
+    Jm = np.einsum("k,...kij->...ij", m, robot.link_com_jacobians(q))
+    Jdm = np.einsum("k,...ki->...i", m, robot.link_com_jacobian_dot_dq(q, d1))
+    return (mv(M, d1), mv(M, d2) + mv(robot.coriolis(q, d1), d1), robot.gravity(q), robot.swing_foot(q),
+            robot.swing_foot_velocity(q, d1), robot.com(q), mv(Jm, d1), mv(Jm, d2) + Jdm)
+
+
+@pytest.mark.parametrize("compiled_code", [True, False], ids=["C", "numpy"])
+def test_pinned_curve_terms_equal_the_definition(any_robot, rng, compiled_code):
+    """Robot.curve_terms (the batched C kernel, or the numpy fallback) against the separate generated
+    functions, for batches, a single point and (C) the numpy fallback itself."""
+    if compiled_code and any_robot.compiled is None:
+        pytest.skip("no C compiler")
+    robot = any_robot if compiled_code else sq.Robot(any_robot.params, compiled=False)
+    slow = sq.Robot(any_robot.params, compiled=False)
+    n = any_robot.n
+    q, d1, d2 = (rng.uniform(-3, 3, (4, 7, n)) for _ in range(3))
+    terms = robot.curve_terms(q, d1, d2)
+    numpy_terms = slow.curve_terms(q, d1, d2)
+    for name, a, b, c in zip(terms._fields, terms, numpy_terms, _curve_definition(slow, q, d1, d2)):
+        assert a.shape == c.shape, name
+        np.testing.assert_allclose(a, c, rtol=0, atol=1e-12 * _scale(c), err_msg=name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * _scale(b), err_msg=name)
+    one = robot.curve_terms(q[1, 2], d1[1, 2], d2[1, 2])
+    for name, a, b in zip(terms._fields, one, terms):
+        np.testing.assert_allclose(a, b[1, 2], rtol=0, atol=1e-12 * _scale(b), err_msg=name)
+
+
+def test_stance_force_from_curve_terms_equals_eq_8(any_robot, rng):
+    """On a motion dq = Phi' dtheta, ddq = Phi' ddtheta + Phi'' dtheta^2 the stance force is
+    J_m Phi' ddtheta + (J_m Phi'' + dJ_m/dt Phi') dtheta^2 + m g e_y (what profile() uses)."""
+    n = any_robot.n
+    q, d1, d2 = (rng.uniform(-3, 3, (30, n)) for _ in range(3))
+    dth, ddth = rng.uniform(-2, 2, (30, 1)), rng.uniform(-2, 2, (30, 1))
+    t = any_robot.curve_terms(q, d1, d2)
+    F = t.momentum_rate * ddth + t.momentum_curvature * dth**2
+    F[:, 1] += any_robot.params.m.sum() * any_robot.params.g
+    ref = any_robot.stance_force(q, d1 * dth, d1 * ddth + d2 * dth**2)
+    np.testing.assert_allclose(F, ref, rtol=0, atol=1e-12 * _scale(ref))
+
+
 @needs_cc
 def test_reduced_coefficients_compiled_equal_numpy(semiquad_robot):
     from semiquad.vhc.gait import thesis_sets

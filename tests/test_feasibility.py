@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import semiquad as sq
 from semiquad.model.params import Limits
 from semiquad.vhc import reduced as rd
 from semiquad.vhc.feasibility import check_profile, check_switch, check_touchdown
@@ -29,6 +30,24 @@ def test_profile_is_a_solution_of_the_full_model(semiquad_robot, c1_profile):
     np.testing.assert_allclose(p.unactuated_residual, 0.0, atol=1e-8)
     np.testing.assert_allclose(semiquad_robot.forward_dynamics(p.q, p.dq, p.tau), p.ddq, atol=1e-7)
     assert np.all(np.diff(p.t) > 0)
+
+
+@pytest.mark.parametrize("compiled_code", [True, False], ids=["C", "numpy"])
+def test_profile_equals_the_model_functions(semiquad_robot, compiled_code):
+    """Every sampled quantity against the separate model functions at the profile's own states
+    (inverse dynamics, stance force, swing foot, its velocity, COM): the curve kernel's algebra
+    (profile's docstring) changes nothing but round-off; with the C kernel and with the numpy code."""
+    robot = semiquad_robot if compiled_code else sq.Robot(semiquad_robot.params, compiled=False)
+    for cs in thesis_sets().values():
+        sw = rd.half_swing(robot, cs, cs.definition["theta0"], samples=81)
+        for p in (profile(robot, cs, sw), profile(robot, cs, dataclasses.replace(sw, terms=None, coefficients=None))):
+            gen = robot.inverse_dynamics(p.q, p.dq, p.ddq)
+            F = robot.stance_force(p.q, p.dq, p.ddq)
+            for got, ref in ((p.tau, gen[:, 1:]), (p.unactuated_residual, gen[:, 0]), (p.F, F),
+                             (p.swing_foot, robot.swing_foot(p.q)), (p.com, robot.com(p.q)),
+                             (p.swing_foot_velocity, robot.swing_foot_velocity(p.q, p.dq)),
+                             (p.friction_ratio, robot.friction_ratio(F))):
+                np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * max(1.0, float(np.abs(ref).max())))
 
 
 def test_tight_friction_fails_with_margin(c1_profile, semiquad_robot):

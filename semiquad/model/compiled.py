@@ -110,6 +110,52 @@ void sq_reduced_terms(int k, const double *q, const double *d1, const double *d2
 }
 """
 
+#: the pinned model's fused kinematics of a motion profile (semiquad.model.symbolic)
+CURVE = "curve_kinematics"
+
+_CURVE = r"""
+/* Everything a motion profile needs at k points of a constraint set, functions of theta only
+   (q = Phi, d1 = Phi', d2 = Phi'', each k x NDOF row-major). out (k x (3 NDOF + 10)) holds per point
+   alpha, beta, gamma as sq_reduced_terms, then the swing foot P_n (2), its rate J_f d1 (2), the total
+   COM (2), the linear momentum's J_m d1 (2) and J_m d2 + (dJ_m/dt)(q, d1) d1 (2), J_m = sum_k m_k J_k:
+   on the motion dq = d1 dtheta, ddq = d1 ddtheta + d2 dtheta^2, so the swing foot's velocity is
+   J_f d1 dtheta and the stance force (eq. 8) J_m d1 ddtheta + (J_m d2 + dJ_m/dt d1) dtheta^2 + m g e_y. */
+void sq_curve_terms(int k, const double *q, const double *d1, const double *d2, const double *p, double *out) {
+  double t[NTERMS], u[NKIN];
+  const int w = 3 * NDOF + 10;
+  for (int s = 0; s < k; ++s) {
+    const double *qs = q + s * NDOF, *a = d1 + s * NDOF, *b = d2 + s * NDOF;
+    double *o = out + s * w;
+    sq_dynamics_terms(qs, a, p, t);
+    sq_curve_kinematics(qs, a, p, u);
+    for (int i = 0; i < NDOF; ++i) {
+      double ma = 0.0, mb = 0.0;
+      for (int j = 0; j < NDOF; ++j) {
+        ma += t[OFF_M + i * NDOF + j] * a[j];
+        mb += t[OFF_M + i * NDOF + j] * b[j];
+      }
+      o[i] = ma;
+      o[NDOF + i] = mb + t[OFF_Cdq + i];
+      o[2 * NDOF + i] = t[OFF_G + i];
+    }
+    double *r = o + 3 * NDOF;
+    for (int c = 0; c < 2; ++c) {
+      double fa = 0.0, pa = 0.0, pb = 0.0;
+      for (int j = 0; j < NDOF; ++j) {
+        fa += u[OFFK_Jfoot + c * NDOF + j] * a[j];
+        pa += u[OFFK_Jmom + c * NDOF + j] * a[j];
+        pb += u[OFFK_Jmom + c * NDOF + j] * b[j];
+      }
+      r[c] = u[OFFK_foot + c];
+      r[2 + c] = fa;
+      r[4 + c] = u[OFFK_com + c];
+      r[6 + c] = pa;
+      r[8 + c] = pb + u[OFFK_Jdmom + c];
+    }
+  }
+}
+"""
+
 _CONTACT = r"""
 /* Eq. (23)/(24): [M A^T; A 0] [ddX; lam] = -[h - tau; Adot dX] for the feet in mask (1 hind, 2 front);
    out = [ddX (7), F_hind (2), F_front (2)], F = -lam. Returns 0, or 1 if the system is singular. */
@@ -154,18 +200,32 @@ def layout_of(parts) -> Layout:
     return layout
 
 
-def render_c(kind: str, n: int) -> str:
-    """C source of a model's fused function and its solver (see the module docstring)."""
+def _render_fused(spec, syms) -> list[str]:
+    """One fused spec as ``void sq_<name>(q, dq, p, out)`` after one common-subexpression pass."""
     import sympy as sp
     from sympy.printing.c import C99CodePrinter
 
-    from semiquad.model import symbolic
-
-    (spec,) = [s for s in symbolic.derive(kind, n) if s.name == FUSED[kind]]
-    ndof = 7 if kind == "floating" else n
-    syms = symbolic.pinned_symbols(n, ndof=ndof)
     repl, reduced = sp.cse(list(spec.exprs), symbols=sp.numbered_symbols("x"))
     pr = C99CodePrinter()
+    lines = [f"/* {spec.doc} */",
+             f"void sq_{spec.name}(const double *q, const double *dq, const double *p, double *out) {{"]
+    used = set().union(*(e.free_symbols for e in spec.exprs))
+    for arr, names in (("q", syms.q), ("dq", syms.dq), ("p", syms.params)):
+        lines += [f"  const double {s} = {arr}[{i}];" for i, s in enumerate(names) if s in used]
+    lines += [f"  const double {s} = {pr.doprint(e)};" for s, e in repl]
+    lines += [f"  out[{k}] = {pr.doprint(e)};" for k, e in enumerate(reduced)]
+    return lines + ["}"]
+
+
+def render_c(kind: str, n: int) -> str:
+    """C source of a model's fused function and its solver (see the module docstring); the pinned
+    model also gets the curve kernels (``sq_reduced_terms``, ``sq_curve_terms``)."""
+    from semiquad.model import symbolic
+
+    specs = {s.name: s for s in symbolic.derive(kind, n)}
+    spec = specs[FUSED[kind]]
+    ndof = 7 if kind == "floating" else n
+    syms = symbolic.pinned_symbols(n, ndof=ndof)
     layout = layout_of(spec.parts)
     off = sum(int(np.prod(s, dtype=int)) for _, s in layout.values())
     lines = [
@@ -178,15 +238,16 @@ def render_c(kind: str, n: int) -> str:
         f"#define NTERMS {off}",
         *(f"#define OFF_{label} {o}" for label, (o, _) in layout.items()),
         DENSE_SOLVE_C,
-        f"/* {spec.doc} */",
-        f"void sq_{spec.name}(const double *q, const double *dq, const double *p, double *out) {{",
+        *_render_fused(spec, syms),
     ]
-    used = set().union(*(e.free_symbols for e in spec.exprs))
-    for arr, names in (("q", syms.q), ("dq", syms.dq), ("p", syms.params)):
-        lines += [f"  const double {s} = {arr}[{i}];" for i, s in enumerate(names) if s in used]
-    lines += [f"  const double {s} = {pr.doprint(e)};" for s, e in repl]
-    lines += [f"  out[{k}] = {pr.doprint(e)};" for k, e in enumerate(reduced)]
-    lines += ["}", _FORWARD + _REDUCED if kind == "pinned" else _CONTACT]
+    if kind == "pinned":
+        kin = specs[CURVE]
+        klayout = layout_of(kin.parts)
+        lines += [f"#define NKIN {sum(int(np.prod(s, dtype=int)) for _, s in klayout.values())}",
+                  *(f"#define OFFK_{label} {o}" for label, (o, _) in klayout.items()),
+                  *_render_fused(kin, syms), _FORWARD + _REDUCED + _CURVE]
+    else:
+        lines.append(_CONTACT)
     return "\n".join(lines) + "\n"
 
 
@@ -231,6 +292,9 @@ class CompiledModel:
         self._reduced = getattr(self._lib, "sq_reduced_terms", None)
         if self._reduced is not None:
             self._reduced.restype = None
+        self._curve = getattr(self._lib, "sq_curve_terms", None)
+        if self._curve is not None:
+            self._curve.restype = None
         self._local = threading.local()
 
     @staticmethod
@@ -287,6 +351,20 @@ class CompiledModel:
             raise CodegenError(f"the compiled {self.kind} model has no reduced-terms kernel (pinned only)")
         self._reduced(ctypes.c_int(k), ctypes.c_void_p(q.ctypes.data), ctypes.c_void_p(d1.ctypes.data),
                       ctypes.c_void_p(d2.ctypes.data), p, ctypes.c_void_p(out.ctypes.data))
+        return out
+
+
+    def curve_terms(self, q: NDArray[np.float64], d1: NDArray[np.float64], d2: NDArray[np.float64],
+                    p: ctypes.c_void_p) -> NDArray[np.float64]:
+        """Pinned only: the per-point terms of ``sq_curve_terms`` (see its comment), shape (k, 3 n + 10),
+        from q = Phi, d1 = Phi', d2 = Phi'' (each (k, n)); one call into C for the whole batch."""
+        q, d1, d2 = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, d1, d2))
+        k, n = q.shape
+        out = np.empty((k, 3 * n + 10))
+        if self._curve is None:
+            raise CodegenError(f"the compiled {self.kind} model has no curve-terms kernel (pinned only)")
+        self._curve(ctypes.c_int(k), ctypes.c_void_p(q.ctypes.data), ctypes.c_void_p(d1.ctypes.data),
+                    ctypes.c_void_p(d2.ctypes.data), p, ctypes.c_void_p(out.ctypes.data))
         return out
 
 

@@ -61,6 +61,23 @@ class DynamicsTerms(NamedTuple):
     G: NDArray[np.float64]
 
 
+class CurveTerms(NamedTuple):
+    """What a motion profile needs at points q = Phi(theta) of a constraint set, each (..., n) or (..., 2):
+    alpha, beta, gamma of eqs. (12)-(13); the swing foot [m] and its rate J_f Phi' [m/rad]; the total
+    COM [m]; the linear momentum's J_m Phi' [kg m/rad] and J_m Phi'' + (dJ_m/dt)(Phi, Phi') Phi'
+    [kg m/rad^2], J_m = sum_k m_k J_k. On the motion the swing foot moves at J_f Phi' dtheta and the
+    stance force (eq. 8) is J_m Phi' ddtheta + (J_m Phi'' + dJ_m/dt Phi') dtheta^2 + m g e_y."""
+
+    alpha: NDArray[np.float64]
+    beta: NDArray[np.float64]
+    gamma: NDArray[np.float64]
+    foot: NDArray[np.float64]
+    foot_rate: NDArray[np.float64]
+    com: NDArray[np.float64]
+    momentum_rate: NDArray[np.float64]
+    momentum_curvature: NDArray[np.float64]
+
+
 class Robot:
     """A planar serial chain pinned at its first, unactuated joint.
 
@@ -174,6 +191,33 @@ class Robot:
         alpha = np.einsum("...ij,...j->...i", M, d1)
         beta = np.einsum("...ij,...j->...i", M, d2) + self.coriolis_times_dq(q, d1)
         return alpha, beta, self.gravity(q)
+
+    def curve_terms(self, q: npt.ArrayLike, d1: npt.ArrayLike, d2: npt.ArrayLike) -> CurveTerms:
+        """The :class:`CurveTerms` at q = Phi(theta), d1 = Phi', d2 = Phi'' of a constraint set (each
+        (..., n)): eqs. (12)-(13) and the kinematics a motion profile needs, from two fused functions.
+
+        A batch runs the compiled code in one call when available, else the numpy code (same
+        expressions)."""
+        q = self._q(q)
+        d1 = as_state(d1, self.n, "d1")
+        d2 = as_state(d2, self.n, "d2")
+        n = self.n
+        lib = self.compiled if q.ndim >= 1 and q.shape == d1.shape == d2.shape and q.size else None
+        if lib is not None:
+            out = lib.curve_terms(q.reshape(-1, n), d1.reshape(-1, n), d2.reshape(-1, n), self._p_ptr)
+            out = out.reshape(q.shape[:-1] + (3 * n + 10,))
+            r = 3 * n
+            return CurveTerms(out[..., :n], out[..., n:2 * n], out[..., 2 * n:r], out[..., r:r + 2],
+                              out[..., r + 2:r + 4], out[..., r + 4:r + 6], out[..., r + 6:r + 8], out[..., r + 8:])
+        flat = self._call("dynamics_terms", q, d1)  # M, C(q, d1) d1, G
+        M = flat[..., : n * n].reshape(flat.shape[:-1] + (n, n))
+        c, G = flat[..., n * n : n * n + n], flat[..., n * n + n :]
+        kin = self._call("curve_kinematics", q, d1)
+        Jf = kin[..., 2 : 2 + 2 * n].reshape(kin.shape[:-1] + (2, n))
+        Jm = kin[..., 4 + 2 * n : 4 + 4 * n].reshape(kin.shape[:-1] + (2, n))
+        mv = lambda A, x: np.einsum("...ij,...j->...i", A, x)  # noqa: E731
+        return CurveTerms(mv(M, d1), mv(M, d2) + c, G, kin[..., :2], mv(Jf, d1), kin[..., 2 + 2 * n : 4 + 2 * n],
+                          mv(Jm, d1), mv(Jm, d2) + kin[..., 4 + 4 * n :])
 
     def forward_dynamics(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, u: npt.ArrayLike | None = None

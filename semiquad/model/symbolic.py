@@ -257,6 +257,21 @@ def derive_pinned(n: int) -> list[FunctionSpec]:
         [("M", (n, n), _flat(M)), ("Cdq", (n,), _flat(hq)), ("G", (n,), _flat(G))],
         "M(q), C(q, dq) dq and G(q) of eq. (4) for one state, fused.",
     ))
+    # what a motion profile needs besides eq. (13) (semiquad.vhc.profile): the swing foot P_n and its
+    # Jacobian, the total COM, and the linear momentum's Jacobian sum_k m_k J_k with its velocity
+    # product sum_k m_k (dJ_k/dt) dq (the stance force of eq. 8 is their rate plus the weight)
+    Jc, Jcd = _jacobians(coms, q, dq)
+    msum = sum(m)
+    mom = sum((m[k] * coms[k] for k in range(n)), sp.zeros(2, 1))
+    Jmom = sum((m[k] * Jc[k] for k in range(n)), sp.zeros(2, n))
+    Jdmom = sum((m[k] * Jcd[k] for k in range(n)), sp.zeros(2, 1))
+    specs.append(fused_spec(
+        "curve_kinematics", ("q", "dq"),
+        [("foot", (2,), _flat(P[n])), ("Jfoot", (2, n), _flat(P[n].jacobian(q))), ("com", (2,), _flat(mom / msum)),
+         ("Jmom", (2, n), _flat(Jmom)), ("Jdmom", (2,), _flat(Jdmom))],
+        "Swing foot P_n (2) [m] and dP_n/dq (2, n), total COM (2) [m], sum_k m_k J_k (2, n) [kg m] and "
+        "sum_k m_k (dJ_k/dt) dq (2) [kg m/s^2] for one state, fused.",
+    ))
     return specs
 
 

@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
-from semiquad.vhc.reduced import HalfSwing
+from semiquad.vhc.reduced_coefficients import curve_terms
+from semiquad.vhc.swing import HalfSwing
 
 
 @dataclass(frozen=True)
@@ -44,14 +45,21 @@ class MotionProfile:
 
 
 def profile(robot: Robot, cs: ConstraintSet, swing: HalfSwing, *, name: str | None = None) -> MotionProfile:
-    """Sample a half swing on the full model (see module docstring)."""
+    """Sample a half swing on the full model (see module docstring).
+
+    Everything but q, dq, ddq comes from the :class:`~semiquad.model.robot.CurveTerms` at the samples
+    (the swing's own when it has them, from ``robot``, else one batched call): with dq = Phi' dtheta and
+    ddq = Phi' ddtheta + Phi'' dtheta^2, eq. (13) is alpha ddtheta + beta dtheta^2 + gamma, the stance
+    force (eq. 8) J_m Phi' ddtheta + (J_m Phi'' + dJ_m/dt Phi') dtheta^2 + m g e_y and the swing foot's
+    velocity J_f Phi' dtheta.
+    """
     q, dq, ddq = cs.state(swing.theta, swing.dtheta, swing.ddtheta)
-    co = swing.coefficients
-    if co is not None:  # eq. (13): alpha_i ddtheta + beta_i dtheta^2 + gamma_i for every row
-        gen = co.alpha * swing.ddtheta[:, None] + co.beta * swing.dtheta[:, None] ** 2 + co.gamma
-    else:
-        gen = robot.inverse_dynamics(q, dq, ddq)
-    F = robot.stance_force(q, dq, ddq)
+    kt = swing.terms if swing.terms is not None else curve_terms(robot, cs, swing.theta)
+    dth, dd = swing.dtheta[:, None], swing.ddtheta[:, None]
+    dth2 = dth * dth
+    gen = kt.alpha * dd + kt.beta * dth2 + kt.gamma  # eq. (13) for every row
+    F = kt.momentum_rate * dd + kt.momentum_curvature * dth2
+    F[:, 1] += robot.params.m.sum() * robot.params.g
     return MotionProfile(
         name=name if name is not None else cs.name,
         t=swing.t,
@@ -65,7 +73,7 @@ def profile(robot: Robot, cs: ConstraintSet, swing: HalfSwing, *, name: str | No
         unactuated_residual=gen[:, 0],
         F=F,
         friction_ratio=robot.friction_ratio(F),
-        swing_foot=robot.swing_foot(q),
-        swing_foot_velocity=robot.swing_foot_velocity(q, dq),
-        com=robot.com(q),
+        swing_foot=kt.foot,
+        swing_foot_velocity=kt.foot_rate * dth,
+        com=kt.com,
     )

@@ -17,7 +17,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.errors import SemiQuadError
-from semiquad.model.robot import Robot
+from semiquad.model.robot import CurveTerms, Robot
 from semiquad.vhc.constraints import ConstraintSet
 
 
@@ -47,6 +47,17 @@ def coefficients(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike) -> Coeff
     theta = np.asarray(theta, dtype=float)
     alpha, beta, gamma = robot.reduced_terms(cs.q(theta), cs.dq_dtheta(theta), cs.d2q_dtheta2(theta))
     return Coefficients(alpha, beta, gamma)
+
+
+def curve_terms(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike) -> CurveTerms:
+    """Eqs. (12)-(13) for every row and the kinematics a motion profile needs, at q = Phi(theta)
+    (:meth:`semiquad.model.robot.Robot.curve_terms`; each field (..., n) or (..., 2))."""
+    if cs.n != robot.n:
+        raise ReducedDynamicsError(
+            f"constraint set {cs.name!r} has {cs.n} coordinates, the robot {robot.n}"
+        )
+    theta = np.asarray(theta, dtype=float)
+    return robot.curve_terms(cs.q(theta), cs.dq_dtheta(theta), cs.d2q_dtheta2(theta))
 
 
 def acceleration(robot: Robot, cs: ConstraintSet, theta: npt.ArrayLike, dtheta: npt.ArrayLike) -> NDArray[np.float64]:

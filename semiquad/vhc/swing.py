@@ -15,10 +15,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from semiquad.model.robot import Robot
+from semiquad.model.robot import CurveTerms, Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.phase_integrals import PhaseIntegrals
-from semiquad.vhc.reduced_coefficients import Coefficients, ReducedDynamicsError, acceleration, coefficients
+from semiquad.vhc.reduced_coefficients import Coefficients, ReducedDynamicsError, acceleration, curve_terms
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,7 @@ class HalfSwing:
     dtheta: NDArray[np.float64] = field(repr=False)
     ddtheta: NDArray[np.float64] = field(repr=False)
     coefficients: Coefficients | None = field(default=None, repr=False)  # eqs. (12)-(13) at the samples
+    terms: CurveTerms | None = field(default=None, repr=False)  # the same and the profile's kinematics there
 
     @property
     def period(self) -> float:
@@ -139,9 +140,10 @@ def half_swing(
     if end == "turning":
         Y[-1] = 0.0
     dth = direction * np.sqrt(Y)
-    co = coefficients(robot, cs, th)
+    terms = curve_terms(robot, cs, th)
+    co = Coefficients(terms.alpha, terms.beta, terms.gamma)
     ddth = -(co.beta[:, 0] * Y + co.gamma[:, 0]) / co.alpha[:, 0]
-    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth, co)
+    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth, co, terms)
 
 
 @functools.lru_cache(maxsize=8)

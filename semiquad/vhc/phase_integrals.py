@@ -33,15 +33,35 @@ class _Antiderivative:
         steps = 0.5 * self.h * (f[:-1] + f[1:]) + self.h**2 / 12 * (df[:-1] - df[1:])
         self.nodes = np.concatenate([[0.0], np.cumsum(steps)])
 
-    def __call__(self, t) -> NDArray[np.float64]:
+    def basis(self, t) -> tuple:
+        """The piece index and the four Hermite weights at t (shared by every antiderivative on the
+        same grid: :meth:`at`)."""
         t = np.asarray(t, dtype=float)
         u = (t - self.x0) / self.h
-        i = np.clip(np.floor(u).astype(int), 0, self.nodes.size - 2)
+        i = np.minimum(np.maximum(np.floor(u).astype(np.intp), 0), self.nodes.size - 2)
+        s = u - i
+        s2, s3 = s * s, s * s * s
+        return i, 2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * self.h, 3 * s2 - 2 * s3, (s3 - s2) * self.h
+
+    def at(self, basis) -> NDArray[np.float64]:
+        """The interpolant at the points of ``basis`` (from :meth:`basis` of this grid)."""
+        i, w0, w1, w2, w3 = basis
+        G, f = self.nodes, self.f
+        j = i + 1
+        return w0 * G[i] + w1 * f[i] + w2 * G[j] + w3 * f[j]
+
+    def __call__(self, t) -> NDArray[np.float64]:
+        return self.at(self.basis(t))
+
+    def value(self, x: float) -> float:
+        """The interpolant at one point, in plain floats (the same arithmetic as :meth:`__call__`)."""
+        u = (x - self.x0) / self.h
+        i = min(max(math.floor(u), 0), self.nodes.size - 2)
         s = u - i
         s2, s3 = s * s, s * s * s
         G, f, h = self.nodes, self.f, self.h
-        return ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
-                + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
+        return float((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
+                     + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
 
     def solve(self, y: float, lo: float, hi: float) -> float:
         """The x in [lo, hi] where the interpolant equals y, given it crosses y there (bracketed
@@ -72,6 +92,8 @@ class _Antiderivative:
                 b = x
             step = gx / dx if dx != 0 else math.inf
             nx = x - step
+            if abs(step) <= 4e-16 * max(1.0, abs(x)):  # converged (the step is below x's last bits)
+                return nx
             if not (a < nx < b):  # outside the bracket: bisect
                 nx = 0.5 * (a + b)
             if abs(nx - x) <= 4e-16 * max(1.0, abs(x)) or b - a <= 4e-16 * max(1.0, abs(x)):
@@ -112,16 +134,15 @@ class PhaseIntegrals:
         a = 2 * be / al
         b = -2 * ga / al
         h = float(th[1] - th[0])
-        da = np.gradient(a, h, edge_order=2)
-        A = _Antiderivative(th, a, da)
-        A0 = A(self.theta0)
-        self._A = lambda t: A(t) - A0
-        e = np.exp(A.nodes - A0) * b  # integrand of F at the nodes, and its derivative
-        de = np.exp(A.nodes - A0) * (a * b + np.gradient(b, h, edge_order=2))
+        A = _Antiderivative(th, a, _gradient(a, h))
+        A0 = A.value(self.theta0)
+        ex = np.exp(A.nodes - A0)
+        e = ex * b  # integrand of F at the nodes, and its derivative
+        de = ex * (a * b + _gradient(b, h))
         F = _Antiderivative(th, e, de)
-        F0 = F(self.theta0)
-        self._F = lambda t: F(t) - F0
-        self._Fraw, self._F0 = F, float(F0)
+        F0 = F.value(self.theta0)
+        self._Araw, self._A0 = A, A0
+        self._Fraw, self._F0 = F, F0
 
     def singular_ahead(self, direction: int) -> float | None:
         """Where alpha vanishes next when moving in ``direction`` (+1 / -1), if inside the interval."""
@@ -132,12 +153,21 @@ class PhaseIntegrals:
         return self._Fraw.solve(self._F0 - Y0, lo, hi)
 
     def A(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
-        return self._A(np.asarray(theta, dtype=float))
+        return self._Araw(theta) - self._A0
 
     def Y(self, theta: npt.ArrayLike, Y0: float = 0.0) -> NDArray[np.float64]:
         """dtheta^2 along the solution through (theta0, sqrt(Y0)), eq. (22) corrected."""
-        theta = np.asarray(theta, dtype=float)
-        return np.exp(-self._A(theta)) * (Y0 + self._F(theta))
+        w = self._Araw.basis(theta)  # A and F share the grid: one set of Hermite weights
+        return np.exp(-(self._Araw.at(w) - self._A0)) * (Y0 + (self._Fraw.at(w) - self._F0))
+
+
+def _gradient(f: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    """``np.gradient(f, h, edge_order=2)`` of a 1-D array (the same arithmetic, without its overhead)."""
+    out = np.empty_like(f)
+    out[1:-1] = (f[2:] - f[:-2]) / (2.0 * h)
+    out[0] = (-1.5 / h) * f[0] + (2.0 / h) * f[1] + (-0.5 / h) * f[2]
+    out[-1] = (0.5 / h) * f[-3] + (-2.0 / h) * f[-2] + (1.5 / h) * f[-1]
+    return out
 
 
 def _crossing(x, y, k):

@@ -189,8 +189,9 @@ def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = 
     x = np.sort(x, kind="stable")
     data: list[NDArray[np.float64]] = [x]
     series: list[uplot.Series] = [{"label": "theta [rad]"}]
-    for style, t, y in curves:
-        col = np.full(x.shape, np.nan)
+    blank = np.full((len(curves) + len(arrows) + 1, len(x)), np.nan)  # a column per curve, arrow, heads
+    for c, (style, t, y) in enumerate(curves):
+        col = blank[c]
         if len(t) >= 2:
             order = np.argsort(t, kind="stable")
             ts, ysorted = t[order], y[order]
@@ -207,13 +208,16 @@ def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = 
             sw[idx[0]], sw[idx[-1]] = -ymax, ymax
     data.append(sw)
     series.append({"label": "switching surface", "stroke": "#333333", "width": 3})
-    heads = np.full(x.shape, np.nan)
+    heads = blank[-1]
+    cols = blank[len(curves):-1]
+    if len(arrows) and np.isfinite(x[-1]):  # both ends are points of x: the first equal one of the sorted x
+        ia, ib = np.searchsorted(x, arrows[:, 0, 0]), np.searchsorted(x, arrows[:, 1, 0])
+    else:
+        ia, ib = (np.array([int(np.argmin(np.abs(x - v))) for v in arrows[:, e, 0]], dtype=int) for e in (0, 1))
     for k, (a, b) in enumerate(arrows):
-        col = np.full(x.shape, np.nan)
-        ia, ib = int(np.argmin(np.abs(x - a[0]))), int(np.argmin(np.abs(x - b[0])))
-        col[ia], col[ib] = a[1], b[1]
-        heads[ib] = b[1]
-        data.append(col)
+        cols[k, ia[k]], cols[k, ib[k]] = a[1], b[1]
+        heads[ib[k]] = b[1]
+        data.append(cols[k])
         series.append({"label": FIELD_LABEL if k == 0 else "", "stroke": FIELD_RGBA, "width": 1})
     data.append(heads)
     series.append({"label": "", "stroke": "rgba(0,0,0,0)", "width": 1,

@@ -54,49 +54,57 @@ class FeasibilityReport:
         return FeasibilityReport(self.checks + other.checks)
 
 
-def _at(p: MotionProfile, k: int) -> str:
-    return f"t = {p.t[k]:.3f} s, theta = {p.theta[k]:.4f} rad"
-
-
 def check_profile(
     p: MotionProfile, limits: Limits, *, mu: float = 0.6, ground_tol: float = 1e-3, where: str | None = None
 ) -> FeasibilityReport:
     """All single-set checks for a motion profile (see module docstring)."""
     where = p.name if where is None else where
     out: list[Check] = []
+    t, th = p.t, p.theta
 
-    def add(name, margin, unit, k, good, bad):
-        ok = bool(margin >= 0)
-        out.append(Check(name, ok, float(margin), unit, (good if ok else bad) + f" at {_at(p, k)}",
-                         float(p.t[k]), float(p.theta[k]), where))
+    def add(name, margin, unit, k, message):  # message(ok): the text before "at t = ..."
+        margin = float(margin)
+        ok = margin >= 0
+        tk, thk = float(t[k]), float(th[k])
+        out.append(Check(name, ok, margin, unit, f"{message(ok)} at t = {tk:.3f} s, theta = {thk:.4f} rad",
+                         tk, thk, where))
 
-    k = int(np.argmin(p.F[:, 1]))
-    add("contact", p.F[k, 1], "N", k, f"min Fy = {p.F[k, 1]:.3f} N > 0",
-        f"Fy = {p.F[k, 1]:.3f} N <= 0: the stance foot lifts off")
+    Fy = p.F[:, 1]
+    k = int(Fy.argmin())
+    f = float(Fy[k])
+    add("contact", f, "N", k, lambda ok: f"min Fy = {f:.3f} N > 0" if ok else
+        f"Fy = {f:.3f} N <= 0: the stance foot lifts off")
     ratio = p.friction_ratio
-    k = int(np.argmax(ratio))
-    add("friction", mu - ratio[k], "", k, f"max |Fx|/Fy = {ratio[k]:.3f} <= mu = {mu:g}",
-        f"|Fx|/Fy = {ratio[k]:.3f} > mu = {mu:g} (by {ratio[k] - mu:.3f}): the foot slides")
+    k = int(ratio.argmax())
+    r = float(ratio[k])
+    add("friction", mu - r, "", k, lambda ok: f"max |Fx|/Fy = {r:.3f} <= mu = {mu:g}" if ok else
+        f"|Fx|/Fy = {r:.3f} > mu = {mu:g} (by {r - mu:.3f}): the foot slides")
     y = p.swing_foot[:, 1]
-    k = int(np.argmin(y))
-    add("clearance", y[k] + ground_tol, "m", k, f"swing foot min height {1e3 * y[k]:.2f} mm",
-        f"swing foot {1e3 * -y[k]:.2f} mm below the ground (tolerance {1e3 * ground_tol:g} mm)")
+    k = int(y.argmin())
+    h = float(y[k])
+    add("clearance", h + ground_tol, "m", k, lambda ok: f"swing foot min height {1e3 * h:.2f} mm" if ok else
+        f"swing foot {1e3 * -h:.2f} mm below the ground (tolerance {1e3 * ground_tol:g} mm)")
     if limits.q_min is not None and limits.q_max is not None:
-        m = np.minimum(p.q - limits.q_min, limits.q_max - p.q)
-        k, j = np.unravel_index(int(np.argmin(m)), m.shape)
-        add("joint range", m[k, j], "rad", k, f"joints within range (closest: q{j + 1}, {m[k, j]:.3f} rad inside)",
-            f"q{j + 1} = {p.q[k, j]:.4f} rad outside [{limits.q_min[j]:g}, {limits.q_max[j]:g}] by {-m[k, j]:.4f} rad")
+        lo, hi = limits.q_min, limits.q_max
+        m = np.minimum(p.q - lo, hi - p.q)
+        k, j = divmod(int(m.argmin()), m.shape[1])
+        v, qv = float(m[k, j]), float(p.q[k, j])
+        add("joint range", v, "rad", k, lambda ok: f"joints within range (closest: q{j + 1}, {v:.3f} rad inside)"
+            if ok else f"q{j + 1} = {qv:.4f} rad outside [{lo[j]:g}, {hi[j]:g}] by {-v:.4f} rad")
     if limits.dq_max is not None:
-        m = limits.dq_max - np.abs(p.dq)
-        k, j = np.unravel_index(int(np.argmin(m)), m.shape)
-        add("joint speed", m[k, j], "rad/s", k,
-            f"max |dq{j + 1}| = {abs(p.dq[k, j]):.3f} <= {limits.dq_max[j]:g} rad/s",
-            f"|dq{j + 1}| = {abs(p.dq[k, j]):.3f} rad/s over the limit {limits.dq_max[j]:g} by {-m[k, j]:.3f}")
+        dq_max = limits.dq_max
+        m = dq_max - np.abs(p.dq)
+        k, i = divmod(int(m.argmin()), m.shape[1])
+        sv, s = float(m[k, i]), abs(float(p.dq[k, i]))
+        add("joint speed", sv, "rad/s", k, lambda ok: f"max |dq{i + 1}| = {s:.3f} <= {dq_max[i]:g} rad/s" if ok
+            else f"|dq{i + 1}| = {s:.3f} rad/s over the limit {dq_max[i]:g} by {-sv:.3f}")
     if limits.tau_max is not None:
-        m = limits.tau_max - np.abs(p.tau)
-        k, j = np.unravel_index(int(np.argmin(m)), m.shape)
-        add("torque", m[k, j], "N m", k, f"max |tau{j + 2}| = {abs(p.tau[k, j]):.3f} <= {limits.tau_max[j]:g} N m",
-            f"|tau{j + 2}| = {abs(p.tau[k, j]):.3f} N m over the limit {limits.tau_max[j]:g} by {-m[k, j]:.3f}")
+        tau_max = limits.tau_max
+        m = tau_max - np.abs(p.tau)
+        k, c = divmod(int(m.argmin()), m.shape[1])
+        tv, a = float(m[k, c]), abs(float(p.tau[k, c]))
+        add("torque", tv, "N m", k, lambda ok: f"max |tau{c + 2}| = {a:.3f} <= {tau_max[c]:g} N m" if ok
+            else f"|tau{c + 2}| = {a:.3f} N m over the limit {tau_max[c]:g} by {-tv:.3f}")
     return FeasibilityReport(tuple(out))
 
 

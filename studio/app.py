@@ -332,8 +332,7 @@ class Studio(ResultPublishing):
         """A failing autosave stays on screen, above the status line, until a write works again."""
         err = self.state.autosave_error
         w = self.gui_status.warning
-        w.content = panels.status_html(err, "error") if err else ""
-        w.visible = err is not None
+        panels.assign(w, content=panels.status_html(err, "error") if err else "", visible=err is not None)
 
     def _submit(self, design: Design, rev: int) -> None:
         self.slow.cancel()
@@ -341,8 +340,8 @@ class Studio(ResultPublishing):
         self.fast.submit((design, rev))
 
     def _update_history(self) -> None:
-        self.gui_history.undo.disabled = not self.state.can_undo()
-        self.gui_history.redo.disabled = not self.state.can_redo()
+        panels.assign(self.gui_history.undo, disabled=not self.state.can_undo())
+        panels.assign(self.gui_history.redo, disabled=not self.state.can_redo())
 
     def _sync_controls(self, design: Design) -> None:
         """Show ``design`` in the inputs without running their callbacks as edits."""

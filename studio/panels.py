@@ -289,6 +289,14 @@ def axes(x_title: str, y_title: str) -> tuple[uplot.Axis, uplot.Axis]:
             {"label": y_title, "labelSize": 18, "labelFont": font, "font": font, "size": 52})
 
 
+def assign(handle: Any, **props: Any) -> None:
+    """Set a handle's properties that differ from what it holds (reading one costs ~0.5 us, assigning
+    even an equal value ~12 us through viser's cast)."""
+    for name, value in props.items():
+        if getattr(handle, name) != value:
+            setattr(handle, name, value)
+
+
 def set_chart(h: Any, pd: plots.PlotData) -> None:
     """Update a uPlot handle to ``pd``: series and scales only when they changed (either rebuilds the
     chart in the page), then the data. Scales are always fixed ones (:func:`plots.fitted_scales` when

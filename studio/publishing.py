@@ -114,8 +114,7 @@ class ResultPublishing:
                     + f"period {res.period:.3f} s, step {res.step_lengths[0] * 100:.1f} cm; "
                     + (f"{n_bad} check(s) failed" if n_bad else "all checks pass")
                     + f" ({1e3 * fast.elapsed:.0f} ms)", "ok" if not n_bad else "info")
-                self.gui_status.progress.value = 5.0
-                self.gui_status.progress.visible = True
+                panels.assign(self.gui_status.progress, value=5.0, visible=True)
             self._offer_sets(fast)
             self.published = fast.revision
             t0 = self._submitted_at.pop(fast.revision, None)

@@ -99,3 +99,15 @@ def test_a_start_with_speed_is_not_mirrored(robot):
     got = compute_gait(robot, moving, samples=SAMPLES, cache=cache)
     assert (cache.misses, cache.mirrored) == (3, 1)  # C2 went from rest to rest, C1 did not
     assert_same(got, compute_gait(robot, moving, samples=SAMPLES))
+
+
+def test_the_numpy_fallback_gives_the_same_gait(robot):
+    """compute_gait on the generated numpy code (no C compiler) against the compiled kernels, with the
+    segment cache as the studio runs it: the same motion, profiles and checks."""
+    if robot.compiled is None:
+        pytest.skip("no C compiler: both runs would use the numpy code")
+    slow = Robot(robot.params, compiled=False)
+    assert slow.compiled is None
+    gait = thesis_balanced_gait()
+    assert_same(compute_gait(slow, gait, samples=SAMPLES, cache=SegmentCache()),
+                compute_gait(robot, gait, samples=SAMPLES, cache=SegmentCache()))

@@ -165,7 +165,9 @@ def _polyval(c: NDArray[np.float64], theta) -> NDArray[np.float64]:
     """Every row of c (highest power first) at theta, shape theta.shape + (rows,), by Horner."""
     t = np.asarray(theta, dtype=float)
     if c.shape[1] == 1:
-        return np.broadcast_to(c[:, 0], t.shape + (c.shape[0],)).copy()
+        out = np.empty(t.shape + (c.shape[0],))
+        out[...] = c[:, 0]
+        return out
     tt = t[..., None]
     out = c[:, 0] * tt + c[:, 1]
     for k in range(2, c.shape[1]):

@@ -65,11 +65,10 @@ def fitted_scales(data: Data, *, y: list[float] | None = None) -> dict[str, uplo
     xf = x[np.isfinite(x)]
     xr = nice_range(float(xf.min()), float(xf.max())) if len(xf) else [0.0, 1.0]
     if y is None:
-        ys = [np.asarray(d, dtype=float) for d in data[1:]]
-        finite = [v[np.isfinite(v)] for v in ys]
-        finite = [v for v in finite if len(v)]
-        y = nice_range(min(float(v.min()) for v in finite), max(float(v.max()) for v in finite)) \
-            if finite else [0.0, 1.0]
+        ys = [np.asarray(d, dtype=float).ravel() for d in data[1:]]
+        v = np.concatenate(ys) if ys else np.zeros(0)
+        v = v[np.isfinite(v)]  # every column's finite values at once
+        y = nice_range(float(v.min()), float(v.max())) if len(v) else [0.0, 1.0]
     return {"x": {"time": False, "auto": False, "range": xr}, "y": {"auto": False, "range": y}}
 
 

@@ -213,11 +213,13 @@ def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = 
         ia, ib = np.searchsorted(x, arrows[:, 0, 0]), np.searchsorted(x, arrows[:, 1, 0])
     else:
         ia, ib = (np.array([int(np.argmin(np.abs(x - v))) for v in arrows[:, e, 0]], dtype=int) for e in (0, 1))
-    for k, (a, b) in enumerate(arrows):
-        cols[k, ia[k]], cols[k, ib[k]] = a[1], b[1]
-        heads[ib[k]] = b[1]
-        data.append(cols[k])
-        series.append({"label": FIELD_LABEL if k == 0 else "", "stroke": FIELD_RGBA, "width": 1})
+    rows = np.arange(len(arrows))
+    cols[rows, ia] = arrows[:, 0, 1]  # one (row, index) pair per arrow and end: no repeated index
+    cols[rows, ib] = arrows[:, 1, 1]  # after the tails, as the heads win where both ends coincide
+    for j, v in zip(ib.tolist(), arrows[:, 1, 1].tolist()):  # in order: a later head wins a shared point
+        heads[j] = v
+    data.extend(cols)
+    series += [{"label": FIELD_LABEL if k == 0 else "", "stroke": FIELD_RGBA, "width": 1} for k in range(len(arrows))]
     data.append(heads)
     series.append({"label": "", "stroke": "rgba(0,0,0,0)", "width": 1,
                    "points": {"show": True, "size": 4, "stroke": FIELD_RGBA, "fill": FIELD_RGBA}})

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -127,13 +127,9 @@ def half_swing(
     # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval (a
     # composite rule, so that a switch just short of a turning point, where Y nearly vanishes at the
     # end, is still resolved)
-    ph = np.linspace(0.0, math.pi, samples)
-    th = _theta_of_phi(theta0, span, ph)
-    xs, ws = _gauss(8)
-    mid = (ph[1:] + ph[:-1]) / 2
-    half = (ph[1:] - ph[:-1]) / 2
-    nodes = mid[:, None] + half[:, None] * xs[None, :]
-    pieces = half * np.sum(ws * _dt_dphi(pint, theta0, span, nodes, Y0, floor), axis=-1)
+    q = _phi_quadrature(samples)
+    th = theta0 + span * q.one_minus_cos / 2  # _theta_of_phi at the samples
+    pieces = q.half * np.sum(q.weights * _dt_dphi(pint, theta0, span, q, Y0, floor), axis=-1)
     t = np.concatenate([[0.0], np.cumsum(pieces)])
     duration = float(t[-1])
     Y = np.clip(pint.Y(th, Y0), 0.0, None)
@@ -155,17 +151,41 @@ def _gauss(k: int):
     return x, w
 
 
+class _PhiQuadrature(NamedTuple):
+    """The samples' phi grid and its composite 8-point Gauss-Legendre rule, with cos and sin at the
+    samples and nodes (functions of the sample count only: cached, read-only)."""
+
+    one_minus_cos: NDArray[np.float64]  # 1 - cos(phi) at the samples (k,)
+    half: NDArray[np.float64]  # half widths of the k - 1 sub-intervals
+    weights: NDArray[np.float64]  # (8,)
+    node_one_minus_cos: NDArray[np.float64]  # 1 - cos(phi) at the nodes (k - 1, 8)
+    node_sin: NDArray[np.float64]  # sin(phi) at the nodes
+
+
+@functools.lru_cache(maxsize=8)
+def _phi_quadrature(samples: int) -> _PhiQuadrature:
+    ph = np.linspace(0.0, math.pi, samples)
+    xs, ws = _gauss(8)
+    mid = (ph[1:] + ph[:-1]) / 2
+    half = (ph[1:] - ph[:-1]) / 2
+    nodes = mid[:, None] + half[:, None] * xs[None, :]
+    out = _PhiQuadrature(1 - np.cos(ph), half, ws, 1 - np.cos(nodes), np.sin(nodes))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def _theta_of_phi(theta0, span, phi):
     """theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi]: dtheta/dphi vanishes at both ends,
     which cancels the 1/sqrt(Y) singularities of a swing that starts or ends at rest."""
     return theta0 + span * (1 - np.cos(phi)) / 2
 
 
-def _dt_dphi(pint, theta0, span, phi, Y0, Y_floor):
-    """dt/dphi = |dtheta/dphi| / sqrt(Y(theta(phi))), with Y kept above ``Y_floor(theta)``: near a
-    rest end Y is tiny and the splines' O(step^4) error could make it negative."""
-    th = _theta_of_phi(theta0, span, phi)
-    dth_dphi = span * np.sin(phi) / 2
+def _dt_dphi(pint, theta0, span, q: _PhiQuadrature, Y0, Y_floor):
+    """dt/dphi = |dtheta/dphi| / sqrt(Y(theta(phi))) at the quadrature's nodes, with Y kept above
+    ``Y_floor(theta)``: near a rest end Y is tiny and the splines' O(step^4) error could make it negative."""
+    th = theta0 + span * q.node_one_minus_cos / 2  # _theta_of_phi
+    dth_dphi = span * q.node_sin / 2
     Y = np.maximum(pint.Y(th, Y0), Y_floor(th))
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.abs(dth_dphi) / np.sqrt(Y)

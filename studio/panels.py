@@ -305,7 +305,7 @@ def set_chart(h: Any, pd: plots.PlotData) -> None:
         h.series = pd.series
     scales = pd.scales if pd.scales and "y" in pd.scales else plots.fitted_scales(pd.data)
     if h.scales != scales:
-        h.scales = scales
+        chart_wire.set_scales(h, scales)
     chart_wire.set_data(h, pd.data)
 
 

@@ -110,3 +110,32 @@ def test_chart_data_fast_path_sends_what_the_public_assignment_sends(studio):
     b.remove()
     with pytest.raises(RuntimeError):  # a removed chart: the public path's refusal
         chart_wire.set_data(a, (x, y))
+
+
+def test_chart_scales_fast_path_sends_what_the_public_assignment_sends(studio):
+    """studio.chart_wire.set_scales against ``handle.scales = ...`` on a second chart: the same
+    message and the same props; a removed chart is refused as by the public path."""
+    import numpy as np
+
+    from studio import chart_wire
+
+    gui = studio.server.gui
+    series = ({"label": "x"}, {"label": "y"})
+    a, b = gui.add_uplot((np.zeros(2), np.zeros(2)), series), gui.add_uplot((np.zeros(2), np.zeros(2)), series)
+    scales = {"x": {"time": False, "auto": False, "range": [2.74, 2.96]}, "y": {"auto": False, "range": [-1.0, 1.0]}}
+    api = gui._websock_interface
+    queued = []
+    original = api.queue_message
+    api.queue_message = lambda m: queued.append(m) or original(m)
+    try:
+        chart_wire.set_scales(a, scales)
+        b.scales = scales
+    finally:
+        api.queue_message = original
+    (ma,), (mb,) = ([m for m in queued if getattr(m, "uuid", None) == h._impl.uuid] for h in (a, b))
+    assert type(ma) is type(mb) and ma.updates == mb.updates == {"scales": scales}
+    assert a.scales == b.scales == scales
+    a.remove()
+    b.remove()
+    with pytest.raises(RuntimeError):
+        chart_wire.set_scales(a, scales)

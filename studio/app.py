@@ -24,7 +24,7 @@ from semiquad.errors import SemiQuadError
 from semiquad.model.params import DEFAULT_ROBOT
 from semiquad.model.robot import Robot
 from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError
-from studio import controller, panels
+from studio import chart_wire, controller, panels
 from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
 from studio.host import Upload
@@ -365,7 +365,7 @@ class Studio(ResultPublishing):
 
     def _set_status(self, message: str, kind: str) -> None:
         self.status = (message, kind)
-        self.gui_status.html.content = panels.status_html(message, kind)
+        chart_wire.set_plain(self.gui_status.html, "content", panels.status_html(message, kind))
 
     def _offer_restore(self, session: Session) -> None:
         gui = self.server.gui

@@ -294,7 +294,7 @@ def assign(handle: Any, **props: Any) -> None:
     even an equal value ~12 us through viser's cast)."""
     for name, value in props.items():
         if getattr(handle, name) != value:
-            setattr(handle, name, value)
+            chart_wire.set_plain(handle, name, value)
 
 
 def set_chart(h: Any, pd: plots.PlotData) -> None:

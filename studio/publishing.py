@@ -25,7 +25,7 @@ import viser
 from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
 from semiquad.progress import Cancelled
-from studio import controller, panels, plot_extras, plots
+from studio import chart_wire, controller, panels, plot_extras, plots
 from studio.design import Design
 from studio.pipeline import FastResult, SegmentCache, compute_fast, compute_neighbours, neighbour_key
 from studio.state import StudioState
@@ -105,7 +105,8 @@ class ResultPublishing:
             self._bases = {"portrait": plots.portrait(fast, nb), **plots.time_plots(fast)}
             with self.server.atomic():
                 self._show_charts(self.playback.gait_time())
-                self.gui_plots.feasibility.content = panels.feasibility_html(list(res.report.checks), stale=False)
+                chart_wire.set_plain(self.gui_plots.feasibility, "content",
+                                     panels.feasibility_html(list(res.report.checks), stale=False))
                 self.playback.fit_time_slider()
                 n_bad = len(res.report.failures)
                 notice, self._notice = self._notice, None
@@ -177,7 +178,7 @@ class ResultPublishing:
                 self._set_chart(name, plot_extras.with_marker(pd, *(at or (None, None))))
                 legend = plot_extras.legend_html(pd)
                 if self.gui_plots.portrait_legend.content != legend:
-                    self.gui_plots.portrait_legend.content = legend
+                    chart_wire.set_plain(self.gui_plots.portrait_legend, "content", legend)
             elif name in TIME_CHARTS:
                 self._set_chart(name, plot_extras.with_cursor(pd, t))
             else:  # against theta: no time cursor

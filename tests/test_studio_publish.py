@@ -11,6 +11,7 @@ import pytest
 
 import semiquad as sq
 from semiquad.vhc.gaitfile import load_gait
+from studio import chart_wire
 from studio.app import Studio
 
 TIMEOUT = 120.0
@@ -117,8 +118,6 @@ def test_chart_scales_fast_path_sends_what_the_public_assignment_sends(studio):
     message and the same props; a removed chart is refused as by the public path."""
     import numpy as np
 
-    from studio import chart_wire
-
     gui = studio.server.gui
     series = ({"label": "x"}, {"label": "y"})
     a, b = gui.add_uplot((np.zeros(2), np.zeros(2)), series), gui.add_uplot((np.zeros(2), np.zeros(2)), series)
@@ -139,3 +138,33 @@ def test_chart_scales_fast_path_sends_what_the_public_assignment_sends(studio):
     b.remove()
     with pytest.raises(RuntimeError):
         chart_wire.set_scales(a, scales)
+
+
+def test_plain_prop_fast_path_sends_what_the_public_assignment_sends(studio):
+    """studio.chart_wire.set_plain against the public assignment on two HTML handles: the same
+    messages for new content and visibility, none for an equal value, the public path for a
+    property with a setter (an input's value)."""
+    gui = studio.server.gui
+    a, b = gui.add_html("<b>x</b>"), gui.add_html("<b>x</b>")
+    api = gui._websock_interface
+    queued = []
+    original = api.queue_message
+    api.queue_message = lambda m: queued.append(m) or original(m)
+    try:
+        for h, fast in ((a, True), (b, False)):
+            for name, value in (("content", "<i>y</i>"), ("content", "<i>y</i>"), ("visible", False)):
+                if fast:
+                    chart_wire.set_plain(h, name, value)
+                else:
+                    setattr(h, name, value)
+    finally:
+        api.queue_message = original
+    ma, mb = ([m for m in queued if getattr(m, "uuid", None) == h._impl.uuid] for h in (a, b))
+    assert [type(m) for m in ma] == [type(m) for m in mb] and [m.updates for m in ma] == [m.updates for m in mb]
+    assert [m.updates for m in ma] == [{"content": "<i>y</i>"}, {"visible": False}]
+    assert (a.content, a.visible) == (b.content, b.visible) == ("<i>y</i>", False)
+    s = gui.add_slider("s", min=0.0, max=1.0, step=0.1, initial_value=0.2)
+    chart_wire.set_plain(s, "value", 0.5)
+    assert s.value == 0.5
+    for h in (a, b, s):
+        h.remove()

@@ -24,7 +24,7 @@ from semiquad.errors import SemiQuadError
 from semiquad.model.params import DEFAULT_ROBOT
 from semiquad.model.robot import Robot
 from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError
-from studio import controller, panels
+from studio import chart_wire, controller, panels
 from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
 from studio.host import Upload
@@ -332,8 +332,7 @@ class Studio(ResultPublishing):
         """A failing autosave stays on screen, above the status line, until a write works again."""
         err = self.state.autosave_error
         w = self.gui_status.warning
-        w.content = panels.status_html(err, "error") if err else ""
-        w.visible = err is not None
+        panels.assign(w, content=panels.status_html(err, "error") if err else "", visible=err is not None)
 
     def _submit(self, design: Design, rev: int) -> None:
         self.slow.cancel()
@@ -341,8 +340,8 @@ class Studio(ResultPublishing):
         self.fast.submit((design, rev))
 
     def _update_history(self) -> None:
-        self.gui_history.undo.disabled = not self.state.can_undo()
-        self.gui_history.redo.disabled = not self.state.can_redo()
+        panels.assign(self.gui_history.undo, disabled=not self.state.can_undo())
+        panels.assign(self.gui_history.redo, disabled=not self.state.can_redo())
 
     def _sync_controls(self, design: Design) -> None:
         """Show ``design`` in the inputs without running their callbacks as edits."""
@@ -366,7 +365,7 @@ class Studio(ResultPublishing):
 
     def _set_status(self, message: str, kind: str) -> None:
         self.status = (message, kind)
-        self.gui_status.html.content = panels.status_html(message, kind)
+        chart_wire.set_plain(self.gui_status.html, "content", panels.status_html(message, kind))
 
     def _offer_restore(self, session: Session) -> None:
         gui = self.server.gui

@@ -65,11 +65,10 @@ def fitted_scales(data: Data, *, y: list[float] | None = None) -> dict[str, uplo
     xf = x[np.isfinite(x)]
     xr = nice_range(float(xf.min()), float(xf.max())) if len(xf) else [0.0, 1.0]
     if y is None:
-        ys = [np.asarray(d, dtype=float) for d in data[1:]]
-        finite = [v[np.isfinite(v)] for v in ys]
-        finite = [v for v in finite if len(v)]
-        y = nice_range(min(float(v.min()) for v in finite), max(float(v.max()) for v in finite)) \
-            if finite else [0.0, 1.0]
+        ys = [np.asarray(d, dtype=float).ravel() for d in data[1:]]
+        v = np.concatenate(ys) if ys else np.zeros(0)
+        v = v[np.isfinite(v)]  # every column's finite values at once
+        y = nice_range(float(v.min()), float(v.max())) if len(v) else [0.0, 1.0]
     return {"x": {"time": False, "auto": False, "range": xr}, "y": {"auto": False, "range": y}}
 
 
@@ -189,8 +188,9 @@ def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = 
     x = np.sort(x, kind="stable")
     data: list[NDArray[np.float64]] = [x]
     series: list[uplot.Series] = [{"label": "theta [rad]"}]
-    for style, t, y in curves:
-        col = np.full(x.shape, np.nan)
+    blank = np.full((len(curves) + len(arrows) + 1, len(x)), np.nan)  # a column per curve, arrow, heads
+    for c, (style, t, y) in enumerate(curves):
+        col = blank[c]
         if len(t) >= 2:
             order = np.argsort(t, kind="stable")
             ts, ysorted = t[order], y[order]
@@ -207,14 +207,19 @@ def portrait(fast: FastResult, neighbours: dict[str, list[OrbitCurve]] | None = 
             sw[idx[0]], sw[idx[-1]] = -ymax, ymax
     data.append(sw)
     series.append({"label": "switching surface", "stroke": "#333333", "width": 3})
-    heads = np.full(x.shape, np.nan)
-    for k, (a, b) in enumerate(arrows):
-        col = np.full(x.shape, np.nan)
-        ia, ib = int(np.argmin(np.abs(x - a[0]))), int(np.argmin(np.abs(x - b[0])))
-        col[ia], col[ib] = a[1], b[1]
-        heads[ib] = b[1]
-        data.append(col)
-        series.append({"label": FIELD_LABEL if k == 0 else "", "stroke": FIELD_RGBA, "width": 1})
+    heads = blank[-1]
+    cols = blank[len(curves):-1]
+    if len(arrows) and np.isfinite(x[-1]):  # both ends are points of x: the first equal one of the sorted x
+        ia, ib = np.searchsorted(x, arrows[:, 0, 0]), np.searchsorted(x, arrows[:, 1, 0])
+    else:
+        ia, ib = (np.array([int(np.argmin(np.abs(x - v))) for v in arrows[:, e, 0]], dtype=int) for e in (0, 1))
+    rows = np.arange(len(arrows))
+    cols[rows, ia] = arrows[:, 0, 1]  # one (row, index) pair per arrow and end: no repeated index
+    cols[rows, ib] = arrows[:, 1, 1]  # after the tails, as the heads win where both ends coincide
+    for j, v in zip(ib.tolist(), arrows[:, 1, 1].tolist()):  # in order: a later head wins a shared point
+        heads[j] = v
+    data.extend(cols)
+    series += [{"label": FIELD_LABEL if k == 0 else "", "stroke": FIELD_RGBA, "width": 1} for k in range(len(arrows))]
     data.append(heads)
     series.append({"label": "", "stroke": "rgba(0,0,0,0)", "width": 1,
                    "points": {"show": True, "size": 4, "stroke": FIELD_RGBA, "fill": FIELD_RGBA}})

@@ -54,6 +54,21 @@ class _PointLoopRobot:
     def gravity(self, q):
         return self._loop(self._r.gravity, q)
 
+    def _stacked(self, f, q, d1, d2):
+        q, d1, d2 = (np.asarray(a, dtype=float) for a in (q, d1, d2))
+        if q.ndim == 1:
+            return f(q, d1, d2)
+        parts = [f(q[i], d1[i], d2[i]) for i in range(q.shape[0])]
+        cols = [np.stack(col) for col in zip(*parts)]
+        kind = type(parts[0])
+        return kind(*cols) if kind is not tuple else tuple(cols)  # a NamedTuple or a plain tuple
+
+    def reduced_terms(self, q, d1, d2):  # the fused batch kernels, one point per call
+        return self._stacked(self._r.reduced_terms, q, d1, d2)
+
+    def curve_terms(self, q, d1, d2):
+        return self._stacked(self._r.curve_terms, q, d1, d2)
+
 
 def _edit_ivp(robot, theta0):
     cs = linear_constraints(theta0, C1_DEFINITION["phi0"], C1_DEFINITION["thetap"], C1_DEFINITION["phip"])

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import numpy as np
@@ -30,10 +31,19 @@ from semiquad.vhc.orbit import periodic_orbit
 REF_STEPS = 3200
 
 
-def _timed(f):
-    t0 = time.perf_counter()
+def _timed(f, repeats: int = 1):
+    """(f's result, the median wall time of ``repeats`` calls after one untimed warm-up call) [s]."""
     out = f()
-    return out, time.perf_counter() - t0
+    if repeats == 1:
+        t0 = time.perf_counter()
+        out = f()
+        return out, time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        times.append(time.perf_counter() - t0)
+    return out, statistics.median(times)
 
 
 def _solvers():
@@ -59,7 +69,7 @@ class _WithWeights:
 def _rows(problem: str, system, exact_P, threads: str) -> list[dict]:
     results = []
     for name, f in _solvers():
-        sol, dt = _timed(lambda f=f: f(system))
+        sol, dt = _timed(lambda f=f: f(system), 5 if "backward" not in name else 3)
         results.append((name, sol, dt))
     base = results[-1][2]
     rows = []

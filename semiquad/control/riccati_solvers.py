@@ -14,6 +14,9 @@
   from P(T) = 0 until P(0) repeats: the baseline.
 * :func:`solve_periodic_riccati`: the one-shot method, or orthogonal iteration where the one-shot
   refuses; the result's ``fallback`` says so.
+
+Each solver pins BLAS to one thread while it runs (:func:`semiquad.blas.single_threaded_blas`): its
+matrices are a few dozen rows, where OpenBLAS's threads cost more than they save (issue 14).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy.typing as npt
 from scipy.integrate import solve_ivp
 from scipy.linalg import schur
 
+from semiquad.blas import single_threaded_blas
 from semiquad.control.riccati_flow import (
     backward_sweeps,
     finish_solution,
@@ -51,6 +55,7 @@ def _step_maps(system: PeriodicSystem, Q, R, steps: int):
     return t, E, symplectic_inverse(E)
 
 
+@single_threaded_blas()
 def solve_one_shot(
     system: PeriodicSystem,
     Q: npt.ArrayLike | None = None,
@@ -110,6 +115,7 @@ def solve_one_shot(
     return finish_solution(system, "one-shot", t, P, Q, R, tic, mu.astype(complex), periods, steps)
 
 
+@single_threaded_blas()
 def solve_orthogonal(
     system: PeriodicSystem,
     Q: npt.ArrayLike | None = None,
@@ -143,6 +149,7 @@ def solve_orthogonal(
     return finish_solution(system, "orthogonal iteration", t, P, Q, R, tic, None, periods, steps)
 
 
+@single_threaded_blas()
 def solve_periodic_riccati(
     system: PeriodicSystem, Q: npt.ArrayLike | None = None, R: npt.ArrayLike | None = None, *, steps: int = 400
 ) -> PeriodicRiccatiSolution:
@@ -165,6 +172,7 @@ def _with_fallback(sol: PeriodicRiccatiSolution, why: str) -> PeriodicRiccatiSol
     return replace(sol, fallback=why)
 
 
+@single_threaded_blas()
 def solve_backward(
     system: PeriodicSystem,
     Q: npt.ArrayLike | None = None,

@@ -16,11 +16,11 @@ import viser
 
 from semiquad.errors import SemiQuadError
 from semiquad.synthesis import optimize
+from semiquad.synthesis.step_problem import CRITERIA  # the library's list: every criterion it has
 from semiquad.vhc.constraints import linear_constraints
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
 
-CRITERIA = ("max_speed_sum", "impact_speed", "reach", "step_length")
 STEP_KINDS: tuple[Literal["leap", "balanced"], ...] = ("leap", "balanced")
 SECOND_SETS: tuple[Literal["linear", "cubic"], ...] = ("linear", "cubic")
 

@@ -401,3 +401,9 @@ def test_a_region_table_of_an_older_design_says_so(fresh):
     fresh.edit("R", 0.5)
     assert fresh.wait_idle(TIMEOUT)
     assert rp.info.content.startswith("(older design") and rp.markdown in rp.info.content
+
+
+def test_the_optimise_tab_offers_every_criterion_of_the_library(fresh):
+    from semiquad.synthesis.step_problem import CRITERIA
+
+    assert tuple(fresh.optimize_panel.weights) == CRITERIA and "com_margin" in CRITERIA

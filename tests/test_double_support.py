@@ -222,3 +222,30 @@ def test_bad_inputs(setup):
     with pytest.raises(DoubleSupportError, match="lifting"):
         ctrl = DoubleSupportController(model, plan)
         simulate_double_support(ctrl, X0, np.zeros(7), lifting="left")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_distribute_keeps_the_torques_within_the_motors_limits(setup, compiled):
+    """With tau_max the command never asks more of a motor; it is still the plant's closed-chain inverse
+    dynamics (the contact solve gives its acceleration and reactions), its cones keep the margin where
+    a command can, and loose limits change nothing (inactive constraints: the same optimum)."""
+    _, model, X0, _ = setup
+    rng = np.random.default_rng(11)
+    tight = 0
+    for _ in range(12):
+        X, dX = _chain_state(model, X0, rng)
+        ddXc = rng.normal(0, 3.0, 7)
+        free, ddX_free = distribute(model, X, dX, ddXc, mu=MU, margin=0.1, compiled=compiled)
+        loose, ddX_loose = distribute(model, X, dX, ddXc, mu=MU, margin=0.1, compiled=compiled,
+                                      tau_max=np.full(4, 1e6))
+        np.testing.assert_allclose(loose.u, free.u, atol=1e-9)
+        np.testing.assert_allclose(ddX_loose, ddX_free, atol=1e-9)
+        tau = 0.8 * np.abs(free.u).max() * np.ones(4)  # the largest torque 20 % beyond the limit
+        cmd, ddX = distribute(model, X, dX, ddXc, mu=MU, margin=0.1, compiled=compiled, tau_max=tau)
+        sol = model.solve(X, dX, cmd.u, contact="double")
+        np.testing.assert_allclose(sol.ddX, ddX, atol=1e-7)
+        np.testing.assert_allclose(np.r_[sol.F_hind, sol.F_front], np.r_[cmd.F_hind, cmd.F_front], atol=1e-6)
+        if np.all(np.abs(cmd.u) <= tau + 1e-7):
+            tight += 1
+            assert min(cmd.margin_hind, cmd.margin_front) >= 0.1 - 1e-6
+    assert tight >= 6  # most of these limits can be met with the cones kept

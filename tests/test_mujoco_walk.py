@@ -69,15 +69,23 @@ def test_single_support_phases_come_from_the_contacts(plan):
     assert 0.3 < switch < t_td - 0.3
 
 
-def test_status_values(plan, semiquad_robot):
-    """Zero-gain robots fall; a large push makes it fall; the shipped design's double support (on the
-    feasible reference, which keeps the knees up) slides a barely loaded foot: 'slipped', with the
-    reason (before that reference: 'fell', the hind knee on the ground; docs/mujoco.md)."""
+def test_status_values(plan, semiquad_robot, monkeypatch):
+    """A large push makes it fall; the shipped design's double support cannot carry the centre of mass
+    that lands behind the hind foot (docs/mujoco.md): with its torques kept within the motors' limits
+    the robot tips back until a knee reaches the ground, 'fell' with the reason (with unlimited
+    torques it had slid a barely loaded foot first); on a floor of friction 0.02 a foot slides:
+    'slipped'."""
+    import semiquad.engine.mujoco_walk as mw
+
     pushed = walk_mujoco(plan, 1, push=Push(0.3, -8.0))
     assert pushed.status in ("fell", "slipped") and "step 0" in pushed.reason
     assert pushed.steps == ()
     nominal = walk_mujoco(plan, 1)
-    assert nominal.status == "slipped" and "slid" in nominal.reason and nominal.touchdowns == 1
+    assert nominal.status == "fell" and "knee or hip" in nominal.reason and nominal.touchdowns == 1
+    plant = mw.MujocoPlant
+    monkeypatch.setattr(mw, "MujocoPlant", lambda params, **k: plant(params, **{**k, "mu": 0.02}))
+    slippery = walk_mujoco(plan, 1)
+    assert slippery.status == "slipped" and "slid" in slippery.reason
     with pytest.raises(EngineError, match="rate"):
         walk_mujoco(plan, 1, rate=3000.0)
 

@@ -174,8 +174,10 @@ def test_a_diverging_single_support_is_diagnosed(plan):
             return getattr(self._inner, name)
 
     bad = dataclasses.replace(plan, controllers=tuple(Thrower(c) for c in plan.controllers))
-    res = simulate_walk(bad, 1, sample_dt=0.05)
+    res = simulate_walk(bad, 1, sample_dt=0.05, saturate=False)  # unlimited motors can throw it
     assert "diverged" in res.status and res.steps == ()
+    held = simulate_walk(bad, 1, sample_dt=0.05)  # 20 N m motors cannot: it falls, and says so
+    assert "hit the ground" in held.status and held.steps == ()
 
 
 def test_a_gait_without_a_hybrid_controller_says_what_to_do(plan, monkeypatch):
@@ -215,14 +217,14 @@ def test_the_walks_fast_paths_equal_the_models(plan):
             np.testing.assert_allclose(dq, dq0, atol=1e-12)
 
 
-def test_motor_limits_are_reported_and_can_be_applied(plan, two_steps):
-    """Every step records the largest torque it applied. The shipped walk asks more of a motor than the
-    robot file's tau_max in its double support (docs/mujoco.md); saturated there (saturate=True, as
-    MuJoCo's motors are) it never applies more, and the walk says where the feet would slip instead
-    of reporting 'ok'."""
+def test_motor_limits_are_kept_and_reported(plan, two_steps):
+    """Every step records the largest torque it applied. By default the motors are limited to the robot
+    file's tau_max (as MuJoCo's): the walk stays within them and 'ok'; with unlimited motors the shipped
+    double support asks more than tau_max (docs/mujoco.md)."""
     tau = plan.tau_max
     assert tau is not None
-    assert two_steps.status == "ok" and max(r.max_torque for r in two_steps.steps) > tau.max()
-    sat = simulate_walk(plan, 2, sample_dt=0.05, saturate=True)
-    assert all(r.max_torque <= tau.max() + 1e-12 for r in sat.steps)
-    assert sat.status != "ok" and "friction cone" in sat.status, sat.status
+    assert two_steps.status == "ok" and all(r.max_torque <= tau.max() + 1e-9 for r in two_steps.steps)
+    free = simulate_walk(plan, 2, sample_dt=0.05, saturate=False)
+    assert free.status == "ok" and max(r.max_torque for r in free.steps) > tau.max()
+    np.testing.assert_allclose([r.step_length for r in free.steps], [r.step_length for r in two_steps.steps],
+                               atol=1e-4)

@@ -26,12 +26,12 @@ def walk_report(
     controller: str = "hybrid",
     return_map: bool = False,
     scan: bool = False,
-    saturate: bool = False,
+    saturate: bool = True,
     log=None,
 ) -> dict:
     """The walk's numbers as a JSON-ready dict (see the module docstring).
 
-    saturate: the motors saturate at the robot file's tau_max (``simulate_walk(saturate=True)``).
+    saturate: the motors are limited to the robot file's tau_max (default; ``simulate_walk(saturate=)``).
 
     offset: standard deviation of random offsets of q2..q5 at the start [rad] (``seed``), their
     sign chosen so that the swing foot starts above the ground (:func:`semiquad.walk.lifting_offset`).
@@ -163,8 +163,8 @@ def _print(rep: dict) -> None:
     limit = max(tau) if tau else float("inf")
     over = [r["index"] + 1 for r in rep["steps"] if r["max_torque"] > limit]
     if over and not rep.get("saturate"):
-        print(f"note: steps {over} ask more than the robot file's tau_max ({limit:g} N m); --saturate applies "
-              "the limit")
+        print(f"note: steps {over} ask more than the robot file's tau_max ({limit:g} N m): the motors were "
+              "unlimited (--unlimited-torque)")
     if "errors" in rep:
         print(" against the unperturbed walk:  step  step length error [m]  timing error [s]")
         for e in rep["errors"]:
@@ -247,6 +247,7 @@ def register_cli(sub) -> None:
     p.add_argument("--noise", type=float, default=0.0,
                    help="MuJoCo: std of the measurement noise on X [rad, m] (default 0; dX gets 10x it per s)")
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
-    p.add_argument("--saturate", action="store_true",
-                   help="own model: the motors saturate at the robot file's tau_max (MuJoCo's always do)")
+    p.add_argument("--unlimited-torque", dest="saturate", action="store_false",
+                   help="own model: motors without the robot file's torque limits (by default they have them, "
+                        "as MuJoCo's do)")
     p.set_defaults(func=_cmd_walk)

@@ -64,8 +64,9 @@ class DoubleSupportController:
         mu: friction coefficient. margin: required cone margin [N] before the QP relaxes tracking.
         compiled: the distribution's linear algebra in the compiled kernel where available.
         tau_max: the motors' limits (4,) [N m] in joint order (the robot file's), or None: the
-            torque is saturated there, as a motor would (the predicted reactions are the
-            unsaturated command's).
+            force distribution keeps the torque within them (``distribute(tau_max=)``), giving up
+            tracking first; where no command meets cones and limits together the torque is
+            saturated, as a motor would (the predicted reactions are then the unsaturated ones).
     """
 
     model: FloatingModel
@@ -95,8 +96,9 @@ class DoubleSupportController:
         e = Xr - X
         e[2:] = [math.remainder(v, TWO_PI) for v in e[2:].tolist()]  # wrapped to [-pi, pi], exactly
         ddXc = ddXr + self.kd * (dXr - dX) + self.kp * e
-        cmd = distribute(self.model, X, dX, ddXc, mu=self.mu, margin=self.margin, compiled=self.compiled)[0]
-        if self.tau_max is not None:
+        cmd = distribute(self.model, X, dX, ddXc, mu=self.mu, margin=self.margin, compiled=self.compiled,
+                         tau_max=self.tau_max)[0]
+        if self.tau_max is not None:  # where no command meets cones and limits together
             cmd = cmd._replace(u=np.clip(cmd.u, -self.tau_max, self.tau_max))
         return cmd, e
 

@@ -88,6 +88,24 @@ def maxmin_lines(c: NDArray[np.float64], d: NDArray[np.float64]) -> tuple[float,
     return best_z, best
 
 
+def _within_limits(z: float, ua: NDArray[np.float64], uz: NDArray[np.float64], tau: NDArray[np.float64],
+                   c: NDArray[np.float64], d: NDArray[np.float64]) -> tuple[float, float, bool]:
+    """The internal force nearest the cone margins' maximizer z among those with |ua + uz z| <= tau
+    (per motor), the least cone margin min(c + d z) there, and whether such a z exists."""
+    lo, hi = -math.inf, math.inf
+    for a, b, t in zip(ua.tolist(), uz.tolist(), tau.tolist()):
+        if abs(b) < 1e-12:
+            if abs(a) > t:
+                return z, float(np.min(c + d * z)), False
+            continue
+        z1, z2 = (-t - a) / b, (t - a) / b
+        lo, hi = max(lo, min(z1, z2)), min(hi, max(z1, z2))
+    if lo > hi:
+        return z, float(np.min(c + d * z)), False
+    z = min(max(z, lo), hi)  # the margins are concave in z: their maximum over [lo, hi]
+    return z, float(np.min(c + d * z)), True
+
+
 def _qr(A: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A (m, k), m > k, full column rank: Q (m, m) orthogonal, and the LAPACK factor whose upper
     triangle (k rows) is R, A = Q[:, :k] R."""
@@ -135,12 +153,21 @@ def distribute(
     mu: float = 0.6,
     margin: float = 0.0,
     compiled: bool = True,
+    tau_max: NDArray[np.float64] | None = None,
 ) -> tuple[DoubleSupportCommand, NDArray[np.float64]]:
     """Closed-chain inverse dynamics of (DS1) with the force distribution of the module doc.
 
     Returns the command (torques, reactions, margins) and the acceleration it produces (7,).
     With ``compiled`` (default) the linear algebra runs in the compiled kernel of
     :mod:`semiquad.walk.ds_kernel` where one is available; else, or with ``compiled=False``, numpy.
+
+    ``tau_max`` (4,) [N m]: the motors' limits. The torque is affine in (a, z),
+    u = u_0 + U_a a + u_z z, so |u_i| <= tau_max_i are 8 more linear rows: the internal force is
+    first sought among the z that keep them at the tracking acceleration (the cone margins'
+    maximum clamped to that interval: they are concave in z), and the QP on (a, z) gets the 8 rows
+    beside the 4 cone rows. An answer of the unlimited distribution within the limits is kept as
+    it is (the limits are then inactive: the same optimum). Where no (a, z) meets cones and limits
+    together, the QP's least violation is returned (the caller saturates).
     """
     X = np.asarray(X, dtype=float)
     dX = np.asarray(dX, dtype=float)
@@ -152,7 +179,8 @@ def distribute(
             x = cone_qp(*qp)
             out = k.finish(x[:3], float(x[3]))
         cmd = DoubleSupportCommand(out[:4], out[4:6], out[6:8], float(out[15]), float(out[16]), status == 1)
-        return cmd, out[8:15]
+        if tau_max is None or np.all(np.abs(cmd.u) <= tau_max):
+            return cmd, out[8:15]
     M, h, J, Jd = model.step_terms(X, dX)
     Q, qr = _qr(J.T)  # J^T = Q1 R
     Z = Q[:, 4:]  # (7, 3) orthonormal, J Z = 0
@@ -174,15 +202,23 @@ def distribute(
     RG = _cone_rows(mu) @ Gf  # cone margins of F0: RG[:, :3] a + RG[:, 3]
     Rn = _cone_rows(mu) @ nvec  # and their change per unit internal force
     z, best = maxmin_lines(RG[:, :3] @ a_c + RG[:, 3], Rn)
+    Ja_t = J[:, 3:].T
+    if tau_max is not None:  # u = u0 + Ua a + uz z (docstring)
+        u0, Ua, uz = w_p[3:] - Ja_t @ f0, MZ[3:] - Ja_t @ G, -(Ja_t @ nvec)
+        z, best, held = _within_limits(z, u0 + Ua @ a_c, uz, np.asarray(tau_max, float), RG[:, :3] @ a_c + RG[:, 3], Rn)
     relaxed = False
     a = a_c
-    if best < margin:
-        # QP in x = [a, z] with 4 cone rows C x >= d
+    if best < margin or (tau_max is not None and not held):
+        # QP in x = [a, z] with 4 cone rows C x >= d (and 8 torque rows with limits)
         relaxed = True
         C = np.empty((4, 4))
         C[:, :3] = RG[:, :3]
         C[:, 3] = Rn
         d = margin - RG[:, 3]
+        if tau_max is not None:
+            Uz = np.column_stack([Ua, uz])  # u - u0 = Uz x
+            C = np.vstack([C, -Uz, Uz])
+            d = np.concatenate([d, u0 - tau_max, -tau_max - u0])
         W = np.zeros((4, 4))
         W[:3, :3] = H
         W[3, 3] = 1e-6 * float(np.trace(H))
@@ -190,7 +226,7 @@ def distribute(
         a, z = x[:3], float(x[3])
     w = w_p + MZ @ a
     F = G @ a + f0 + nvec * z
-    u = w[3:] - J[:, 3:].T @ F
+    u = w[3:] - Ja_t @ F
     hx, hy, fx, fy = F.tolist()
     cmd = DoubleSupportCommand(u, F[:2], F[2:], mu * hy - abs(hx), mu * fy - abs(fx), relaxed)
     return cmd, ddXp + Z @ a

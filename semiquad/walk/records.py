@@ -25,7 +25,8 @@ class StepRecord(NamedTuple):
     stance_margin: least single-support stance-force margin mu F_y - |F_x| [N]; x_perp_touchdown:
     |x_perp|_inf at touchdown for the last segment's orbit; liftoff_error: |X - goal|_inf at lift-off;
     max_torque: the largest |u| applied at the step's samples [N m] (at most the robot file's
-    tau_max when the walk saturates, ``simulate_walk(saturate=True)``). Build it with keywords.
+    tau_max unless the walk's motors are unlimited, ``simulate_walk(saturate=False)``). Build it
+    with keywords.
     """
 
     index: int  # type: ignore[assignment]  # shadows tuple.index: the step table's first column

@@ -132,7 +132,7 @@ def walk_from(
     t0: float = 0.0,
     final_ds: bool = True,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
-    saturate: bool = False,
+    saturate: bool = True,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> tuple[WalkResult, tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -279,7 +279,7 @@ def simulate_walk(
     dq_offset: npt.ArrayLike | None = None,
     sample_dt: float = 0.02,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
-    saturate: bool = False,
+    saturate: bool = True,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> WalkResult:
@@ -296,10 +296,11 @@ def simulate_walk(
             therefore depends only on its arguments (SLSQP's answer depends on where it starts: a
             walk that wrote its plans back into the plan changed every later walk of it). Pass one
             dict to several walks to keep their plans warm.
-        saturate: the motors saturate at the robot file's tau_max (as in MuJoCo). Off by default:
-            the shipped walk's double support after a front step asks 20.77 N m of a 20 N m motor
-            (``StepRecord.max_torque``), and saturated there it loses the front foot's cone
-            (margin -8.2 N, measured); see docs/mujoco.md.
+        saturate: the motors are limited to the robot file's tau_max, as MuJoCo's are (default):
+            the double support's force distribution keeps its torques within them
+            (:func:`~semiquad.walk.force_distribution.distribute`), and the single support's are
+            clipped. ``False``: unlimited motors (the shipped double support then asks 20.77 N m
+            of a 20 N m motor after a hind-stance step, ``StepRecord.max_torque``).
         progress: ``progress(fraction, message)`` as each step starts (:mod:`semiquad.progress`).
         cancel: looked at before each segment and each double support; once set the walk stops with
             status 'cancelled', keeping the completed steps.

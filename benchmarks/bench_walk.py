@@ -47,6 +47,20 @@ def _timed(f, runs: int = RUNS) -> tuple[float, float]:
     return statistics.median(wall), statistics.median(cpu)
 
 
+def _timed_pair(f, g, runs: int = RUNS) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Median wall and CPU time [s] of f and of g, their calls alternated so that both see the same
+    load on the shared machine."""
+    out: list[list[float]] = [[], [], [], []]
+    for _ in range(runs):
+        for k, h in enumerate((f, g)):
+            t, c = time.perf_counter(), time.process_time()
+            h()
+            out[2 * k].append(time.perf_counter() - t)
+            out[2 * k + 1].append(time.process_time() - c)
+    m = [statistics.median(v) for v in out]
+    return (m[0], m[1]), (m[2], m[3])
+
+
 def _mujoco_loop(robot, q0, dq0, steps: int):
     """A MuJoCo RK4 loop at 1 ms on the pinned chain: ``steps`` calls of mj_step, torques set each step."""
     import mujoco
@@ -96,8 +110,7 @@ def _modes(default: int):
 
 
 def _rows_step(walk, plan, warm, label: str, mj_loop, sim_time: float) -> list[dict]:
-    (t_walk, c_walk) = _timed(lambda: walk(plan, 1, warm_starts=dict(warm)))
-    (t_mj, c_mj) = _timed(mj_loop)
+    (t_walk, c_walk), (t_mj, c_mj) = _timed_pair(lambda: walk(plan, 1, warm_starts=dict(warm)), mj_loop)
     what = f"MuJoCo RK4 loop at 1 ms over the same {sim_time:.2f} s simulated, pinned 5-link chain"
     return [
         {

@@ -98,8 +98,9 @@ class DoubleSupportController:
         ddXc = ddXr + self.kd * (dXr - dX) + self.kp * e
         cmd = distribute(self.model, X, dX, ddXc, mu=self.mu, margin=self.margin, compiled=self.compiled,
                          tau_max=self.tau_max)[0]
-        if self.tau_max is not None:  # where no command meets cones and limits together
-            cmd = cmd._replace(u=np.clip(cmd.u, -self.tau_max, self.tau_max))
+        tau = self.tau_max
+        if tau is not None and not all(abs(a) <= t for a, t in zip(cmd.u.tolist(), tau.tolist())):
+            cmd = cmd._replace(u=np.clip(cmd.u, -tau, tau))  # where no command meets cones and limits together
         return cmd, e
 
 

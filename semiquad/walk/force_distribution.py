@@ -179,7 +179,7 @@ def distribute(
             x = cone_qp(*qp)
             out = k.finish(x[:3], float(x[3]))
         cmd = DoubleSupportCommand(out[:4], out[4:6], out[6:8], float(out[15]), float(out[16]), status == 1)
-        if tau_max is None or np.all(np.abs(cmd.u) <= tau_max):
+        if tau_max is None or all(abs(a) <= t for a, t in zip(out[:4].tolist(), tau_max.tolist())):
             return cmd, out[8:15]
     M, h, J, Jd = model.step_terms(X, dX)
     Q, qr = _qr(J.T)  # J^T = Q1 R

@@ -86,6 +86,7 @@ class SingleSupport:
     ):
         self.m, self.ctrl, self.stance, self.mu = model, controller, stance, mu
         self.tau_max = tau_max  # (n-1,) [N m] in joint order, or None: no saturation
+        self._tau = None if tau_max is None else [float(t) for t in np.asarray(tau_max).tolist()]
         self.nd = model.ndof
         self.sw = swing_point(stance, model.n)
         self.lo, self.hi = controller.orbit.theta_range
@@ -122,7 +123,10 @@ class SingleSupport:
         """Joint torques (n-1,) [N m] of the transverse controller (eq. 73), saturated at ``tau_max``."""
         q, dq = self.coords(X, dX)
         u = joint_torques(self._torque(0.0, q, dq), self.stance)
-        return u if self.tau_max is None else np.clip(u, -self.tau_max, self.tau_max)
+        if self._tau is None or all(abs(a) <= t for a, t in zip(u.tolist(), self._tau)):
+            return u  # plain floats: this runs at every right-hand-side evaluation
+        tau = np.asarray(self._tau)
+        return np.clip(u, -tau, tau)
 
     def phase_left(self, t: float, x: NDArray[np.float64]) -> float:
         """T/2 minus the projected phase (signed, :meth:`~semiquad.vhc.orbit.Orbit.signed_phase`):

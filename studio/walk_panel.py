@@ -34,11 +34,12 @@ __all__ = ["WalkPanel", "WalkTrack"]
 def steps_markdown(res: walk.WalkResult) -> str:
     """The per-step numbers as a markdown table."""
     head = ("| step | stance | single support [s] (nominal) | step length [cm] (nominal) | touchdown speed [mm/s] "
-            "| energy loss [mJ] | lift-off error [mrad] |\n|---|---|---|---|---|---|---|")
+            "| energy loss [mJ] | lift-off error [mrad] | max torque [N m] |\n|---|---|---|---|---|---|---|---|")
     rows = [f"| {r['index'] + 1} | {r['stance']} "
             f"| {r['single_support_time']:.3f} ({r['nominal_single_support_time']:.3f}) "
             f"| {100 * r['step_length']:.2f} ({100 * r['nominal_step_length']:.2f}) | {1e3 * r['touchdown_speed']:.1f} "
-            f"| {1e3 * r['energy_loss']:.3f} | {1e3 * r['liftoff_error']:.2f} |" for r in res.table()]
+            f"| {1e3 * r['energy_loss']:.3f} | {1e3 * r['liftoff_error']:.2f} | {r['max_torque']:.1f} |"
+            for r in res.table()]
     return f"**{len(res.steps)} step(s)**, status: {res.status}\n\n{head}\n" + "\n".join(rows)
 
 

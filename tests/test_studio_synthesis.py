@@ -215,6 +215,8 @@ def test_walk_of_one_step_plays_in_the_scene_with_the_step_table(fresh):
     res = wp.result
     assert res is not None and len(res.steps) == 1 and res.status == "ok", wp.info.content
     assert "| 1 | hind |" in wp.table.content
+    assert "max torque [N m]" in wp.table.content and f"| {res.steps[0].max_torque:.1f} |" in wp.table.content
+    assert res.steps[0].max_torque <= 20.0 + 1e-9  # the robot file's motor limit
     assert abs(res.steps[0].step_length - res.steps[0].nominal_step_length) < 0.01
     # the default controller is the hybrid one of the whole cycle, and the page says so
     assert wp.controller.value == "hybrid (whole cycle)" and "cycle multipliers" in wp.info.content

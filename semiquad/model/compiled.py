@@ -88,6 +88,20 @@ int sq_forward(const double *q, const double *dq, const double *u, const double 
 """
 
 _REDUCED = r"""
+/* alpha = M a, beta = M b + C(q, a) a, gamma = G (3 x NDOF into o) from sq_dynamics_terms' t at (q, a). */
+static void sq_abg(const double *t, const double *a, const double *b, double *o) {
+  for (int i = 0; i < NDOF; ++i) {
+    double ma = 0.0, mb = 0.0;
+    for (int j = 0; j < NDOF; ++j) {
+      ma += t[OFF_M + i * NDOF + j] * a[j];
+      mb += t[OFF_M + i * NDOF + j] * b[j];
+    }
+    o[i] = ma;
+    o[NDOF + i] = mb + t[OFF_Cdq + i];
+    o[2 * NDOF + i] = t[OFF_G + i];
+  }
+}
+
 /* Eqs. (12)-(13) at k points of a constraint set: with q = Phi(theta), d1 = Phi', d2 = Phi'' (each
    k x NDOF, row-major), out (k x 3 x NDOF) holds alpha = M d1, beta = M d2 + C(q, d1) d1, gamma = G. */
 void sq_reduced_terms(int k, const double *q, const double *d1, const double *d2, const double *p, double *out) {
@@ -96,16 +110,7 @@ void sq_reduced_terms(int k, const double *q, const double *d1, const double *d2
     const double *a = d1 + s * NDOF, *b = d2 + s * NDOF;
     double *o = out + s * 3 * NDOF;
     sq_dynamics_terms(q + s * NDOF, a, p, t);
-    for (int i = 0; i < NDOF; ++i) {
-      double ma = 0.0, mb = 0.0;
-      for (int j = 0; j < NDOF; ++j) {
-        ma += t[OFF_M + i * NDOF + j] * a[j];
-        mb += t[OFF_M + i * NDOF + j] * b[j];
-      }
-      o[i] = ma;
-      o[NDOF + i] = mb + t[OFF_Cdq + i];
-      o[2 * NDOF + i] = t[OFF_G + i];
-    }
+    sq_abg(t, a, b, o);
   }
 }
 """
@@ -128,16 +133,7 @@ void sq_curve_terms(int k, const double *q, const double *d1, const double *d2, 
     double *o = out + s * w;
     sq_dynamics_terms(qs, a, p, t);
     sq_curve_kinematics(qs, a, p, u);
-    for (int i = 0; i < NDOF; ++i) {
-      double ma = 0.0, mb = 0.0;
-      for (int j = 0; j < NDOF; ++j) {
-        ma += t[OFF_M + i * NDOF + j] * a[j];
-        mb += t[OFF_M + i * NDOF + j] * b[j];
-      }
-      o[i] = ma;
-      o[NDOF + i] = mb + t[OFF_Cdq + i];
-      o[2 * NDOF + i] = t[OFF_G + i];
-    }
+    sq_abg(t, a, b, o);
     double *r = o + 3 * NDOF;
     for (int c = 0; c < 2; ++c) {
       double fa = 0.0, pa = 0.0, pb = 0.0;

@@ -17,6 +17,7 @@ import importlib
 import importlib.util
 import threading
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +25,10 @@ from numpy.typing import NDArray
 from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
 from semiquad.progress import Progress, check_cancel, report
-from semiquad.vhc.gait import GaitResult
+from semiquad.vhc.gait import GaitResult, SegmentResult
+
+if TYPE_CHECKING:  # the controller modules are imported where used (see unavailable_reason)
+    from semiquad.control.controller import TransverseController
 
 MODULES = ("semiquad.control.transverse", "semiquad.control.riccati", "semiquad.control.closed_loop", "semiquad.vhc.orbit")
 PERIODS = 2.0  # closed-loop run length [orbit periods]
@@ -77,6 +81,24 @@ def set_names(result: GaitResult) -> list[str]:
     return out
 
 
+def _design(result: GaitResult, set_name: str | None, Q: float, R: float, progress: Progress | None,
+            at: float) -> tuple[SegmentResult, TransverseController]:
+    """(the chosen set's first gait segment, its transverse controller with weights Q, R x default),
+    reporting ``progress`` at fraction ``at`` first (raises SetChoiceError for an unknown set)."""
+    from semiquad.control.controller import design_controller
+    from semiquad.control.riccati import transverse_weights
+
+    segs = [s for s in result.segments if set_name is None or s.label == set_name]
+    if not segs:
+        raise SetChoiceError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
+    seg = segs[0]
+    Qm, Rm = transverse_weights(seg.robot.n)
+    report(progress, at, f"designing the controller of {seg.label}")
+    ctrl = design_controller(seg.robot, seg.constraints, float(seg.swing.theta0), Q=Q * Qm, R=R * Rm, steps=200,
+                             samples=400)
+    return seg, ctrl
+
+
 def run_controller(robot: Robot, result: GaitResult, *, Q: float, R: float, perturbation: float,
                    progress: Progress | None = None, cancel: threading.Event | None = None,
                    set_name: str | None = None) -> ControllerResult:
@@ -90,18 +112,10 @@ def run_controller(robot: Robot, result: GaitResult, *, Q: float, R: float, pert
         set_name: which constraint set's orbit (one of :func:`set_names`; default the first segment's).
     """
     from semiquad.control.closed_loop import simulate, start_state
-    from semiquad.control.controller import design_controller
-    from semiquad.control.riccati import transverse_weights
 
-    segs = [s for s in result.segments if set_name is None or s.label == set_name]
-    if not segs:
-        raise SetChoiceError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
-    seg = segs[0]
+    seg, ctrl = _design(result, set_name, Q, R, progress, 0.05)
     cs = seg.constraints
     robot = seg.robot  # mirrored sets run on the mirrored model
-    Qm, Rm = transverse_weights(robot.n)
-    report(progress, 0.05, f"designing the controller of {seg.label}")
-    ctrl = design_controller(robot, cs, float(seg.swing.theta0), Q=Q * Qm, R=R * Rm, steps=200, samples=400)
     check_cancel(cancel, "the controller")
     report(progress, 0.3, "closed-loop run")
     offset = np.r_[0.0, np.full(robot.n - 1, float(perturbation))]
@@ -121,19 +135,12 @@ def run_region(result: GaitResult, *, Q: float, R: float, set_name: str | None =
     transverse controller (weights Q, R x default, as :func:`run_controller`) and for PD; a markdown
     table. Minutes of work: progress per bisection, ``cancel`` looked at between them (raises
     :class:`semiquad.progress.Cancelled`)."""
-    from semiquad.control.controller import Controller, design_controller
+    from semiquad.control.controller import Controller
     from semiquad.control.pd import ConstraintPD
     from semiquad.control.region import joint_offset_limits
     from semiquad.control.report import limits_markdown
-    from semiquad.control.riccati import transverse_weights
-    segs = [s for s in result.segments if set_name is None or s.label == set_name]
-    if not segs:
-        raise SetChoiceError(f"set_name: expected one of {set_names(result)}, found {set_name!r}")
-    seg = segs[0]
-    Qm, Rm = transverse_weights(seg.robot.n)
-    report(progress, 0.02, f"designing the controller of {seg.label}")
-    ctrl = design_controller(seg.robot, seg.constraints, float(seg.swing.theta0), Q=Q * Qm, R=R * Rm, steps=200,
-                             samples=400)
+
+    seg, ctrl = _design(result, set_name, Q, R, progress, 0.02)
     tables = []
     controllers: tuple[Controller, ...] = (ctrl, ConstraintPD(seg.robot, seg.constraints))
     for k, c in enumerate(controllers):

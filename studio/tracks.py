@@ -72,6 +72,13 @@ def centre_of_mass(params: RobotParams, points: NDArray[np.float64]) -> NDArray[
     return np.einsum("k,...ki->...i", m, coms) / m.sum()
 
 
+def capped(params: RobotParams, F: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Forces (k, 2) [N] scaled down to at most :data:`F_CAP` times the robot's weight, for drawing."""
+    norm = np.linalg.norm(F, axis=1, keepdims=True)
+    cap = F_CAP * float(np.sum(params.m)) * params.g
+    return np.where(norm > cap, F * cap / np.maximum(norm, 1e-300), F)
+
+
 def make_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[np.float64]) -> WalkTrack:
     """A track with its overlays (see the module docstring); t (k,) increasing [s], points (k, n+1, 2)."""
     t = np.asarray(t, dtype=float)
@@ -86,10 +93,7 @@ def make_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[np.f
         a = np.gradient(np.gradient(com[first], tu, axis=0), tu, axis=0)
         acc = np.stack([np.interp(t, tu, a[:, i]) for i in range(2)], axis=-1)
     F = M * (acc + np.array([0.0, params.g]))
-    norm = np.linalg.norm(F, axis=1, keepdims=True)
-    cap = F_CAP * M * params.g
-    F = np.where(norm > cap, F * cap / np.maximum(norm, 1e-300), F)
-    return WalkTrack(t, P, com, stance, F)
+    return WalkTrack(t, P, com, stance, capped(params, F))
 
 
 def measured_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[np.float64],
@@ -106,9 +110,4 @@ def measured_track(params: RobotParams, t: NDArray[np.float64], points: NDArray[
     total = wh + wf
     share = np.where(total > 1.0, wf / np.maximum(total, 1e-300), (f[:, 1] < h[:, 1]).astype(float))
     stance = (1 - share)[:, None] * h + share[:, None] * f
-    F = Fh + Ff
-    M = float(np.sum(params.m))
-    norm = np.linalg.norm(F, axis=1, keepdims=True)
-    cap = F_CAP * M * params.g
-    F = np.where(norm > cap, F * cap / np.maximum(norm, 1e-300), F)
-    return WalkTrack(t, P, centre_of_mass(params, P), stance, F)
+    return WalkTrack(t, P, centre_of_mass(params, P), stance, capped(params, Fh + Ff))

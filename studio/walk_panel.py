@@ -59,7 +59,7 @@ def mujoco_step_rows(res: Any, plan: walk.WalkPlan) -> list[dict]:
     out = []
     for r in res.steps:
         gs = r.index % len(plan.steps)
-        nominal = sum(plan.gait.segments[k].swing.duration for k in plan.steps[gs])
+        nominal = plan.nominal_single_support_time(gs)
         out.append({"step_length": r.step_length, "nominal_step_length": r.nominal_step_length,
                     "single_support_time": r.t_touchdown - r.t_start, "nominal_single_support_time": nominal})
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import threading
 from pathlib import Path
@@ -32,6 +33,18 @@ def fresh(studio):
     studio.reset()
     assert studio.wait_idle(TIMEOUT)
     return studio
+
+
+@contextlib.contextmanager
+def progress_seen(task, pick):
+    """The task's progress reports, each as ``pick(fraction, message)``, while the block runs."""
+    seen: list = []
+    report = task._on_progress
+    task._on_progress = lambda f, m: (seen.append(pick(f, m)), report(f, m))
+    try:
+        yield seen
+    finally:
+        task._on_progress = report
 
 
 def run_sweep(s: Studio, points: int) -> None:
@@ -203,14 +216,9 @@ def test_walk_of_one_step_plays_in_the_scene_with_the_step_table(fresh):
     """A real walk: the controllers' design (~4 s) and one step on the full dynamics (~5 s)."""
     wp = fresh.walk_panel
     wp.steps.value, wp.perturbation.value = 1, 0.0
-    seen = []
-    report = wp.task._on_progress
-    wp.task._on_progress = lambda f, m: (seen.append(m), report(f, m))
-    try:
+    with progress_seen(wp.task, lambda f, m: m) as seen:
         assert wp.start_walk()
         assert wp.task.wait(TIMEOUT)
-    finally:
-        wp.task._on_progress = report
     assert any("step 1 of 1" in m for m in seen)
     res = wp.result
     assert res is not None and len(res.steps) == 1 and res.status == "ok", wp.info.content
@@ -324,14 +332,9 @@ def test_region_of_attraction_of_the_chosen_set(fresh):
     the exception of disturbances to the first link', docs/control.md), and a cancel keeps the table."""
     rp = fresh.region_panel
     rp.bisections = 0  # one batched run per controller: is the largest offset (1.5) converging?
-    seen = []
-    report = rp.task._on_progress
-    rp.task._on_progress = lambda f, m: (seen.append(f), report(f, m))
-    try:
+    with progress_seen(rp.task, lambda f, m: f) as seen:
         assert rp.compute()
         assert rp.task.wait(TIMEOUT)
-    finally:
-        rp.task._on_progress = report
     assert seen and seen == sorted(seen) and seen[-1] > 0.9
     md = rp.info.content
     assert "**C1**" in md and "| offset | C1 transverse | C1 PD |" in md, md

@@ -106,7 +106,7 @@ class _Walker:
         self.unloaded_since: float | None = None
         self.switches: list[float] = []
         self.stats = dict(slip=0.0, fr=0.0, umax=0.0, sat=0, k=0)
-        self.t_limit = t + 3.0 * sum(p.gait.segments[k].swing.duration for k in self.segs)
+        self.t_limit = t + 3.0 * p.nominal_single_support_time(self.gs)
         self.x_perp = np.zeros(2 * p.robot.n - 1)
 
     def start_double(self, t: float, meas: Measurement) -> None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from numpy.typing import NDArray
 
 from semiquad.model.params import Limits
 from semiquad.vhc.profile import MotionProfile
@@ -86,26 +87,29 @@ def check_profile(
         f"swing foot {1e3 * -h:.2f} mm below the ground (tolerance {1e3 * ground_tol:g} mm)")
     if limits.q_min is not None and limits.q_max is not None:
         lo, hi = limits.q_min, limits.q_max
-        m = np.minimum(p.q - lo, hi - p.q)
-        k, j = divmod(int(m.argmin()), m.shape[1])
-        v, qv = float(m[k, j]), float(p.q[k, j])
+        k, j, v = _least(np.minimum(p.q - lo, hi - p.q))
+        qv = float(p.q[k, j])
         add("joint range", v, "rad", k, lambda ok: f"joints within range (closest: q{j + 1}, {v:.3f} rad inside)"
             if ok else f"q{j + 1} = {qv:.4f} rad outside [{lo[j]:g}, {hi[j]:g}] by {-v:.4f} rad")
     if limits.dq_max is not None:
         dq_max = limits.dq_max
-        m = dq_max - np.abs(p.dq)
-        k, i = divmod(int(m.argmin()), m.shape[1])
-        sv, s = float(m[k, i]), abs(float(p.dq[k, i]))
+        k, i, sv = _least(dq_max - np.abs(p.dq))
+        s = abs(float(p.dq[k, i]))
         add("joint speed", sv, "rad/s", k, lambda ok: f"max |dq{i + 1}| = {s:.3f} <= {dq_max[i]:g} rad/s" if ok
             else f"|dq{i + 1}| = {s:.3f} rad/s over the limit {dq_max[i]:g} by {-sv:.3f}")
     if limits.tau_max is not None:
         tau_max = limits.tau_max
-        m = tau_max - np.abs(p.tau)
-        k, c = divmod(int(m.argmin()), m.shape[1])
-        tv, a = float(m[k, c]), abs(float(p.tau[k, c]))
+        k, c, tv = _least(tau_max - np.abs(p.tau))
+        a = abs(float(p.tau[k, c]))
         add("torque", tv, "N m", k, lambda ok: f"max |tau{c + 2}| = {a:.3f} <= {tau_max[c]:g} N m" if ok
             else f"|tau{c + 2}| = {a:.3f} N m over the limit {tau_max[c]:g} by {-tv:.3f}")
     return FeasibilityReport(tuple(out))
+
+
+def _least(m: NDArray[np.float64]) -> tuple[int, int, float]:
+    """(sample k, column j, value) of the smallest entry of a (samples, columns) margin array."""
+    k, j = divmod(int(m.argmin()), m.shape[1])
+    return k, j, float(m[k, j])
 
 
 def check_switch(jump: float, *, where: str, theta: float, t: float, tol: float = 5e-3) -> Check:

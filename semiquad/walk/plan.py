@@ -70,6 +70,10 @@ class WalkPlan:
             self._schedules[k] = GainSchedule(c) if isinstance(c, TransverseController) else None
         return self._schedules[k]
 
+    def nominal_single_support_time(self, step: int) -> float:
+        """The gait's single-support time of gait step ``step``: its segments' half-swing durations [s]."""
+        return sum(self.gait.segments[k].swing.duration for k in self.steps[step])
+
     @property
     def tau_max(self) -> NDArray[np.float64] | None:
         """The motors' torque limits (n-1,) [N m] in joint order (the robot file's), or None."""

@@ -208,7 +208,7 @@ def walk_from(
         trace.steps.append(StepRecord(
             index=n, stance=stance, t_start=t_start, t_touchdown=t, t_end=t + float(ds.t[-1]),
             single_support_time=t - t_start,
-            nominal_single_support_time=sum(plan.gait.segments[k].swing.duration for k in plan.steps[gs]),
+            nominal_single_support_time=plan.nominal_single_support_time(gs),
             step_length=float(P[sw, 0]) - swing_x0, nominal_step_length=plan.gait.step_lengths[gs],
             touchdown=kind, touchdown_height=h_td, touchdown_speed=v_td,
             impulse_margin_hind=imp.margin_hind, impulse_margin_front=imp.margin_front,

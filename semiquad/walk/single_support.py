@@ -85,7 +85,7 @@ class SingleSupport:
         schedule: GainSchedule | None = None, tau_max: NDArray[np.float64] | None = None,
     ):
         self.m, self.ctrl, self.stance, self.mu = model, controller, stance, mu
-        self.tau_max = tau_max  # (n-1,) [N m] in joint order, or None: no saturation
+        # the motors' limits (n-1,) [N m] in joint order as plain floats (checked at every evaluation), or None
         self._tau = None if tau_max is None else [float(t) for t in np.asarray(tau_max).tolist()]
         self.nd = model.ndof
         self.sw = swing_point(stance, model.n)

@@ -85,3 +85,22 @@ def test_large_region_of_attraction_except_for_the_first_link(shipped):
     ok, dist = converged_starts(o, shipped, q0, np.broadcast_to(dq_rest, q0.shape), periods=4.0, tol=1e-2)
     assert not ok[0] and not ok[1], dist[:2]
     assert ok[2:].all(), dict(zip(offsets[2:], dist[2:]))
+
+
+def test_the_first_link_exception_holds_on_c2_too(semiquad_robot):
+    """docs/control.md's C2 table: no q1 offset of 0.19 rad of either sign converges on C2 either, while
+    dq4 and dq5 converge at 1.5 rad/s of either sign (shipped controller of the gait's C2 segment)."""
+    from semiquad.control.region import converged_starts
+    from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
+
+    seg = next(s for s in compute_gait(semiquad_robot, thesis_balanced_gait(), samples=101).segments
+               if s.label == "C2")
+    ctl = design_controller(seg.robot, seg.constraints, float(seg.swing.theta0))
+    o = ctl.orbit
+    n = o.cs.n
+    q_rest, dq_rest = o.state(0.0)
+    q0 = np.array([q_rest + _offset(n, 0, 0.19), q_rest + _offset(n, 0, -0.19)] + [q_rest] * 4)
+    dq0 = np.array([dq_rest, dq_rest] + [dq_rest + _offset(n, j, a) for j in (3, 4) for a in (1.5, -1.5)])
+    ok, dist = converged_starts(o, ctl, q0, dq0, periods=4.0, tol=1e-2)
+    assert not ok[0] and not ok[1], dist[:2]
+    assert ok[2:].all(), dist[2:]

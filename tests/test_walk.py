@@ -228,3 +228,15 @@ def test_motor_limits_are_kept_and_reported(plan, two_steps):
     assert free.status == "ok" and max(r.max_torque for r in free.steps) > tau.max()
     np.testing.assert_allclose([r.step_length for r in free.steps], [r.step_length for r in two_steps.steps],
                                atol=1e-4)
+
+
+def test_ten_steps_from_a_perturbed_start_within_the_motor_limits(plan):
+    """The README's walk (`semiquad walk --steps 10 --offset 0.02 --seed 1`) with the shipped defaults:
+    'ok' for every step, no torque beyond the robot file's limits, the steady step the gait's."""
+    from semiquad.walk import lifting_offset
+
+    off = lifting_offset(plan, np.r_[0.0, np.random.default_rng(1).normal(0.0, 0.02, 4)])
+    res = simulate_walk(plan, 10, q_offset=off, sample_dt=0.05)
+    assert res.status == "ok" and len(res.steps) == 10, res.status
+    assert all(r.max_torque <= plan.tau_max.max() + 1e-9 for r in res.steps)
+    assert all(abs(r.step_length - r.nominal_step_length) < 1e-4 for r in res.steps[2:])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -70,24 +71,44 @@ def test_single_support_phases_come_from_the_contacts(plan):
 
 
 def test_status_values(plan, semiquad_robot, monkeypatch):
-    """A large push makes it fall; the shipped design's double support cannot carry the centre of mass
-    that lands behind the hind foot (docs/mujoco.md): with its torques kept within the motors' limits
-    the robot tips back until a knee reaches the ground, 'fell' with the reason (with unlimited
-    torques it had slid a barely loaded foot first); on a floor of friction 0.02 a foot slides:
-    'slipped'."""
+    """A large push makes it fall; on a floor of friction 0.02 a foot slides: 'slipped'; a robot whose
+    motors (1 N m) cannot hold it up collapses: 'fell', a knee or hip on the ground."""
     import semiquad.engine.mujoco_walk as mw
 
     pushed = walk_mujoco(plan, 1, push=Push(0.3, -8.0))
     assert pushed.status in ("fell", "slipped") and "step 0" in pushed.reason
     assert pushed.steps == ()
-    nominal = walk_mujoco(plan, 1)
-    assert nominal.status == "fell" and "knee or hip" in nominal.reason and nominal.touchdowns == 1
     plant = mw.MujocoPlant
     monkeypatch.setattr(mw, "MujocoPlant", lambda params, **k: plant(params, **{**k, "mu": 0.02}))
     slippery = walk_mujoco(plan, 1)
     assert slippery.status == "slipped" and "slid" in slippery.reason
+    monkeypatch.setattr(mw, "MujocoPlant", plant)
+    params = semiquad_robot.params
+    weak = dataclasses.replace(params, limits=dataclasses.replace(params.limits, tau_max=np.full(4, 1.0)))
+    fallen = walk_mujoco(plan, 1, robot_mismatch=weak)
+    assert fallen.status == "fell" and "knee or hip" in fallen.reason and fallen.steps == ()
     with pytest.raises(EngineError, match="rate"):
         walk_mujoco(plan, 1, rate=3000.0)
+
+
+def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
+    """The issue's 'done when', nominal robot at 1 kHz without noise: 20 steps 'ok', every step's
+    length within 1 mm of the gait's, every torque within the motors' limits, every step's statistics
+    recorded (they were those of the next step's first sample before), and no joint below the ground."""
+    res = walk_mujoco(plan, 20)
+    assert res.status == "ok", res.reason
+    assert len(res.steps) == 20
+    tau_max = np.asarray(plan.tau_max)
+    for s in res.steps:
+        assert abs(s.step_length - s.nominal_step_length) < 1e-3, s
+        assert 15.0 < s.max_torque <= tau_max.max() + 1e-9, s
+        assert 0.0 < s.max_friction_ratio <= plan.mu + 1e-6, s
+        assert s.stance_slip < 5e-3
+    assert np.all(np.abs(res.u) <= tau_max + 1e-9)
+    m = plan.model
+    assert min(float(m.joint_positions(X)[1:-1, 1].min()) for X in res.X) > 0.0
+    t_end = [s.t_end for s in res.steps]
+    assert np.all(np.diff(t_end) > 0) and res.steps[-1].t_end == pytest.approx(res.sim_time, abs=2e-3)
 
 
 def test_robustness_samples_are_seeded_and_physical(semiquad_robot):

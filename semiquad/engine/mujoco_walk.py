@@ -10,15 +10,20 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
   pinned coordinates (:func:`semiquad.walk.stance.stance_coordinates`, eq. 29), torques mapped back
   by :func:`semiquad.walk.stance.joint_torques`. The next segment starts where the projected phase
   reaches T/2 (the moving Poincare section of :mod:`semiquad.walk.single_support`).
-* touchdown: the swing foot's measured normal force exceeds :data:`F_ON` after it has been below
-  :data:`F_OFF` (lift-off seen) in this step: the phase switches from the contacts, not the clock.
+* touchdown: in the step's last segment, the swing foot's measured normal force exceeds :data:`F_ON`
+  after it has been below :data:`F_OFF` (lift-off seen) in this step: the phase switches from the
+  contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes
+  the ground earlier (after a lift-off from a double support it leaves the ground slowly) is not a
+  touchdown.
 * double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan of
   :func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` from the measured touchdown pose to
   :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
   ``ds_duration + ds_settle`` (the plan's); then the next single support, its swing foot still
   down until its contact force vanishes (lift-off, measured).
 
-Statuses: 'fell' (a knee or hip lower than :data:`FALL_HEIGHT`, the stance foot off the ground for
+Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as the own model's check;
+the links are lines without knee geometry, and the double-support plans keep every joint >= 5 mm up
+(:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), the stance foot off the ground for
 more than :data:`AIRBORNE_TIME`, no touchdown within 3 nominal single-support times, or no double
 support plan), 'slipped' (a supporting foot drifted more than :data:`SLIP_LIMIT`), 'diverged' (MuJoCo
 unstable, or a speed over 1e3), 'cancelled'.
@@ -54,7 +59,7 @@ log = logging.getLogger(__name__)
 
 F_ON = 1.0  # [N]: a foot is in contact above this normal force
 F_OFF = 0.05  # [N]: and has lifted off below this one
-FALL_HEIGHT = 0.01  # [m]: a knee or hip this low has fallen
+FALL_HEIGHT = 0.0  # [m]: a knee or hip this low has reached the ground
 AIRBORNE_TIME = 0.02  # [s]: the stance foot unloaded this long has left the ground
 SLIP_LIMIT = 0.005  # [m]: a supporting foot that drifts this far has slipped
 PUSH_DURATION = 0.05  # [s]: a push's impulse is spread over this long
@@ -135,6 +140,7 @@ class _Walker:
         """The controller's torque at sample time t from the measurement; switches phases."""
         if self.phase == "DS":
             if t >= self.t_ds_end - 1e-12:
+                self.end_step(t)
                 self.n += 1
                 if self.n >= self.n_steps:
                     raise _Stop("ok", f"{self.n_steps} steps walked")
@@ -163,7 +169,7 @@ class _Walker:
                             f"step {self.n}: the stance foot left the ground at t = {self.unloaded_since:.3f} s")
         else:
             self.unloaded_since = None
-        if self.lifted and F[self.wi][1] > F_ON:
+        if self.lifted and F[self.wi][1] > F_ON and self.j == len(self.segs) - 1:
             self.touchdown(t, meas)
             return self.torque(t, meas)
         if t > self.t_limit:
@@ -307,15 +313,9 @@ def walk_mujoco(
             now = plant.measure(rng, noise, vnoise)
             seen = prev if delay else now
             prev = now
-            n_before, was = w.n, w.phase
-            try:
-                u = w.torque(t, seen)
-            except _Stop as stop:
-                if stop.status == "ok":
-                    w.end_step(t)
-                raise
-            if was == "DS" and w.n != n_before:
-                w.end_step(t)
+            n_before = w.n
+            u = w.torque(t, seen)
+            if w.n != n_before:
                 report(progress, w.n / steps, f"step {w.n + 1} of {steps}")
             f = push.impulse / PUSH_DURATION if push is not None and push.t <= t < push.t + PUSH_DURATION else 0.0
             u = plant.advance(u, dt, f)

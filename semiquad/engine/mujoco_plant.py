@@ -12,6 +12,7 @@ Units: t [s], lengths [m], angles [rad], forces [N], torques [N m], impulses [N 
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -75,9 +76,21 @@ class MujocoPlant:
         self._foot_sites = np.array([m.site("hind_foot").id, m.site("front_foot").id])
         # joint points P1..P4 (knees and hips) are the origins of these bodies
         self._joint_bodies = np.array([m.body(b).id for b in ("hind_shin", "hind_thigh", "front_thigh", "front_shin")])
+        self._joint_body_list = self._joint_bodies.tolist()
+        self._hind_site, self._front_site = self._foot_sites.tolist()
         self._platform = m.body("platform").id
+        self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
+        self._tau = None if params.limits.tau_max is None else np.asarray(params.limits.tau_max, dtype=float)
+        self._tau_list = None if self._tau is None else self._tau.tolist()
         self._f6 = np.zeros(6)
-        self.tau_max = params.limits.tau_max
+        # mj_contactForce is then efc_force[adr : adr + dim] (no pyramid to decode, no adhesion to subtract)
+        self._direct = (int(m.opt.cone) == int(mj.mjtCone.mjCONE_ELLIPTIC) and not np.any(m.geom_adhesion)
+                        and not np.any(m.pair_adhesion))
+
+    @property
+    def tau_max(self) -> NDArray[np.float64] | None:
+        """The motors' torque limits (4,) [N m] (the robot file's), or None."""
+        return self._tau
 
     @property
     def timestep(self) -> float:
@@ -103,6 +116,11 @@ class MujocoPlant:
         """True foot points [[x, y] hind, [x, y] front] (2, 2) [m]."""
         return self.data.site_xpos[self._foot_sites][:, [0, 2]].copy()
 
+    def feet_x(self) -> tuple[float, float]:
+        """The true foot points' x (hind, front) [m] (:meth:`feet`'s first column, plain floats)."""
+        sx = self.data.site_xpos
+        return float(sx[self._hind_site, 0]), float(sx[self._front_site, 0])
+
     def feet_velocity(self) -> NDArray[np.float64]:
         """True foot point velocities (2, 2) [m/s]."""
         mj = self._mj
@@ -115,54 +133,98 @@ class MujocoPlant:
 
     def lowest_joint(self) -> float:
         """Height of the lowest knee or hip P1..P4 [m]."""
-        return float(np.min(self.data.xpos[self._joint_bodies, 2]))
+        xpos = self.data.xpos.tolist()
+        return min(xpos[b][2] for b in self._joint_body_list)
+
+    def contact_forces(self) -> NDArray[np.float64]:
+        """Each contact's force on its foot in world axes (x, y, z) (ncon, 3) [N], from MuJoCo's constraint
+        forces (``efc_force`` in the contact frame, as ``mj_contactForce`` reads them), turned so that it
+        pushes up (the force on geom2 from geom1, negated where that points down)."""
+        d = self.data
+        out = np.zeros((d.ncon, 3))
+        for i in range(d.ncon):
+            w = np.array(self._contact_force(i, d.contact.efc_address[i], d.contact.dim[i],
+                                             d.contact.frame[i].tolist()))
+            out[i] = -w if w[2] < 0 else w
+        return out
+
+    def _contact_force(self, i: int, adr: int, dim: int, fr: list[float]) -> tuple[float, float, float]:
+        """Contact i's force in world axes (frame^T f, the contact frame's rows being its axes), plain floats."""
+        if adr < 0:
+            return 0.0, 0.0, 0.0
+        if self._direct:
+            f = self.data.efc_force[adr : adr + min(dim, 3)].tolist() + [0.0, 0.0]
+        else:
+            self._mj.mj_contactForce(self.model, self.data, i, self._f6)
+            f = self._f6[:3].tolist()
+        f0, f1, f2 = f[0], f[1], f[2]
+        return (fr[0] * f0 + fr[3] * f1 + fr[6] * f2, fr[1] * f0 + fr[4] * f1 + fr[7] * f2,
+                fr[2] * f0 + fr[5] * f1 + fr[8] * f2)
+
+    def foot_forces_floats(self) -> tuple[float, float, float, float]:
+        """Ground reactions (Fx_hind, Fy_hind, Fx_front, Fy_front) [N] as :meth:`foot_forces`, plain floats."""
+        d = self.data
+        n = d.ncon
+        if n == 0:
+            return 0.0, 0.0, 0.0, 0.0
+        con = d.contact
+        geom = con.geom.tolist()
+        adr = con.efc_address.tolist()
+        dim = con.dim.tolist()
+        frame = con.frame.tolist()
+        hind, front = self._feet
+        F = [0.0, 0.0, 0.0, 0.0]
+        for i in range(n):
+            g1, g2 = geom[i]
+            for k, g in ((0, hind), (2, front)):
+                if g1 == g or g2 == g:
+                    wx, _, wz = self._contact_force(i, adr[i], dim[i], frame[i])
+                    if wz < 0:  # the force on geom2 from geom1; the ground pushes the foot up
+                        wx, wz = -wx, -wz
+                    F[k] += wx
+                    F[k + 1] += wz
+        return F[0], F[1], F[2], F[3]
 
     def foot_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Ground reactions on the hind and the front foot [Fx, Fy] (2,) each [N], from MuJoCo's contacts."""
-        mj, d = self._mj, self.data
-        F = [np.zeros(2), np.zeros(2)]
-        for i in range(d.ncon):
-            c = d.contact[i]
-            for k, g in enumerate(self._feet):
-                if c.geom1 == g or c.geom2 == g:
-                    mj.mj_contactForce(self.model, d, i, self._f6)
-                    w = c.frame.reshape(3, 3).T @ self._f6[:3]  # the force in world axes
-                    # the force on geom2 from geom1; the ground pushes the foot up
-                    if w[2] < 0:
-                        w = -w
-                    F[k] += w[[0, 2]]
-        return F[0], F[1]
+        """Ground reactions on the hind and the front foot [Fx, Fy] (2,) each [N], from MuJoCo's contacts
+        (the sums of :meth:`contact_forces` over each foot's contacts)."""
+        f = self.foot_forces_floats()
+        return np.array(f[:2]), np.array(f[2:])
 
     def measure(self, rng: np.random.Generator | None = None, noise: float = 0.0,
                 velocity_noise: float = 0.0) -> Measurement:
         """The sensors now: X, dX plus N(0, noise) and N(0, velocity_noise) (with ``rng``), the contacts."""
-        X, dX = self.state()
+        d = self.data
+        X, dX = d.qpos[QPOS_OF_X], d.qvel[QPOS_OF_X]  # copies (fancy indexing)
         if rng is not None and noise > 0:
             X = X + rng.normal(0.0, noise, 7)
         if rng is not None and velocity_noise > 0:
             dX = dX + rng.normal(0.0, velocity_noise, 7)
-        Fh, Ff = self.foot_forces()
-        return Measurement(self.time, X, dX, Fh, Ff)
+        f = self.foot_forces_floats()
+        return Measurement(float(d.time), X, dX, np.array(f[:2]), np.array(f[2:]))
 
     def advance(self, u: npt.ArrayLike, duration: float, push: float = 0.0) -> NDArray[np.float64]:
         """Apply joint torques u (qh1..qh4) (4,) [N m], saturated at the robot file's tau_max, and a
         horizontal force ``push`` [N] on the platform, for ``duration`` [s] (zero-order hold);
         returns the applied (saturated) torques."""
-        u = np.asarray(u, dtype=float)
-        if self.tau_max is not None:
-            u = np.clip(u, -self.tau_max, self.tau_max)
-        self.data.ctrl[:] = u
-        self.data.xfrc_applied[self._platform, 0] = push
-        n = max(1, round(duration / self.timestep))
-        self._mj.mj_step(self.model, self.data, n)
+        u = np.array(u, dtype=float)
+        tau, lim = self._tau, self._tau_list
+        if tau is not None and lim is not None and not all(-t <= a <= t for a, t in zip(u.tolist(), lim)):
+            u = np.clip(u, -tau, tau)  # only where a limit is passed (or u is not finite)
+        d = self.data
+        d.ctrl[:] = u
+        d.xfrc_applied[self._platform, 0] = push
+        n = max(1, round(duration / self.model.opt.timestep))
+        self._mj.mj_step(self.model, d, n)
         return u
 
     def unstable(self) -> str | None:
         """Why the simulation is no longer trustworthy (non-finite state, MuJoCo's instability
         warning), or None."""
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        finite = math.isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist()))  # a finite sum has finite terms
+        if not finite and not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             return "the state is not finite"
-        if d.warning[self._mj.mjtWarning.mjWARN_BADQACC].number > 0:
+        if d.warning[self._badqacc].number > 0:
             return "MuJoCo reported an unstable acceleration"
         return None

@@ -34,6 +34,7 @@ Units: t [s], lengths [m], angles [rad], forces [N], torques [N m], impulses [N 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -53,7 +54,7 @@ from semiquad.walk.cycle import WalkError, holdable_start
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.plan import WalkPlan
-from semiquad.walk.stance import joint_torques, on_branch, stance_coordinates
+from semiquad.walk.stance import Stance, joint_torques
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +75,21 @@ class Push:
     impulse: float
 
 
+def stance_floats(X: list[float], dX: list[float], stance: Stance, theta0: float) -> tuple[list[float], list[float]]:
+    """:func:`semiquad.walk.stance.stance_coordinates` of one state X, dX (7,) then
+    :func:`~semiquad.walk.stance.on_branch` (q_1 moved by turns next to ``theta0``): pinned q, dq (5,)
+    [rad, rad/s] in plain floats, the same arithmetic as numpy's bit for bit (a controller's hot path)."""
+    pi = math.pi
+    q = [X[2] + X[3] + X[4], X[3] - pi, X[4] - pi, X[5] - pi, X[6] - pi]  # eq. (29)
+    dq = [dX[2] + dX[3] + dX[4], dX[3], dX[4], dX[5], dX[6]]
+    if stance == "front":  # semiquad.model.symmetry.reversed_coordinates; its velocity drops the pi
+        q = [q[0] - (q[1] + q[2] + q[3] + q[4]) + pi, -q[4], -q[3], -q[2], -q[1]]
+        dq = [dq[0] - (dq[1] + dq[2] + dq[3] + dq[4]) + pi - pi, -dq[4], -dq[3], -dq[2], -dq[1]]
+    d = q[0] - theta0
+    q[0] = theta0 + float(np.arctan2(math.sin(d), math.cos(d)))  # numpy's angle(exp(i d)): its arctan2
+    return q, dq
+
+
 class _Stop(Exception):
     def __init__(self, status: str, reason: str):
         super().__init__(reason)
@@ -91,6 +107,9 @@ class _Walker:
         self.n = 0
         self.touchdowns = 0  # touchdowns reached (a step whose double support failed counts too)
         self.rec: dict[str, list] = {k: [] for k in ("t", "X", "u", "Fh", "Ff", "ph")}
+        self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
+        tau = plant.tau_max
+        self.tau_sat = None if tau is None else (tau - 1e-12).tolist()  # a torque this large is saturated
 
     # --- phases -----------------------------------------------------------------------------------
 
@@ -105,7 +124,7 @@ class _Walker:
         feet = self.plant.feet()
         self.si, self.wi = (0, 1) if self.stance == "hind" else (1, 0)
         self.swing_x0 = float(feet[self.wi, 0])
-        self.anchor = feet.copy()
+        self.anchor_x = (float(feet[0, 0]), float(feet[1, 0]))
         F = (meas.F_hind, meas.F_front)
         self.lifted = F[self.wi][1] < F_OFF
         self.unloaded_since: float | None = None
@@ -119,6 +138,7 @@ class _Walker:
         P = m.joint_positions(meas.X)
         feet = np.concatenate([P[0], P[-1]])
         nxt = (self.gs + 1) % len(p.steps)
+        t0 = time.perf_counter()
         try:
             goal = holdable_start(p.cycle, nxt, feet)
             fr = plan_feasible_reconfiguration(
@@ -128,11 +148,12 @@ class _Walker:
             ds_plan = fr.plan
         except (DoubleSupportError, WalkError) as e:
             raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
+        self.plan_wall += time.perf_counter() - t0
         self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
         self.phase = "DS"
         self.t_td = t
         self.t_ds_end = t + p.ds_duration + p.ds_settle
-        self.anchor = self.plant.feet()
+        self.anchor_x = self.plant.feet_x()
 
     # --- one control sample -----------------------------------------------------------------------
 
@@ -151,25 +172,25 @@ class _Walker:
         k = self.segs[self.j]
         ctrl = p.controllers[k]
         orb = ctrl.orbit
-        q, dq = stance_coordinates(meas.X, meas.dX, self.stance)
-        q = on_branch(q, orb.theta0)
-        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, q, dq)  # the compiled one-state path
+        q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
+        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, np.array(q), np.array(dq))  # compiled, one state
         self.x_perp = x
-        if float(orb.signed_phase(tau)) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
+        T = orb.period
+        if (tau - T if tau > 0.75 * T else tau) >= 0.5 * T and self.j < len(self.segs) - 1:  # Orbit.signed_phase
             self.j += 1
             self.switches.append(t)
             return self.torque(t, meas)
-        F = (meas.F_hind, meas.F_front)
-        if not self.lifted and F[self.wi][1] < F_OFF:
+        Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
+        if not self.lifted and Fy[self.wi] < F_OFF:
             self.lifted = True
-        if F[self.si][1] < F_OFF:
+        if Fy[self.si] < F_OFF:
             self.unloaded_since = t if self.unloaded_since is None else self.unloaded_since
             if t - self.unloaded_since > AIRBORNE_TIME:
                 raise _Stop("fell",
                             f"step {self.n}: the stance foot left the ground at t = {self.unloaded_since:.3f} s")
         else:
             self.unloaded_since = None
-        if self.lifted and F[self.wi][1] > F_ON and self.j == len(self.segs) - 1:
+        if self.lifted and Fy[self.wi] > F_ON and self.j == len(self.segs) - 1:
             self.touchdown(t, meas)
             return self.torque(t, meas)
         if t > self.t_limit:
@@ -189,27 +210,31 @@ class _Walker:
         )
         self.start_double(t, meas)
 
-    def observe(self, t: float, meas: Measurement, u: NDArray[np.float64], tau_max) -> None:
+    def observe(self, t: float, meas: Measurement, u: NDArray[np.float64]) -> None:
         """Per-sample checks on the true state and the step's statistics."""
         pl = self.plant
         why = pl.unstable()
-        if why is not None or np.max(np.abs(pl.data.qvel)) > MAX_SPEED:
+        if why is not None or max(map(abs, pl.data.qvel.tolist())) > MAX_SPEED:
             raise _Stop("diverged", f"step {self.n}, t = {t:.3f} s: {why or 'a speed passed 1e3'}")
         if pl.lowest_joint() < FALL_HEIGHT:
             raise _Stop("fell", f"step {self.n}, t = {t:.3f} s: a knee or hip reached the ground")
-        feet = pl.feet()
-        held = (self.si,) if self.phase == "SS" else (0, 1)
-        drift = max(abs(float(feet[i, 0] - self.anchor[i, 0])) for i in held)
+        fx = pl.feet_x()
+        ax = self.anchor_x
+        drift = abs(fx[self.si] - ax[self.si]) if self.phase == "SS" else max(abs(fx[0] - ax[0]), abs(fx[1] - ax[1]))
         if drift > SLIP_LIMIT:
             raise _Stop("slipped", f"step {self.n}, t = {t:.3f} s: a supporting foot slid {1e3 * drift:.1f} mm")
         s = self.stats
         s["slip"] = max(s["slip"], drift)
-        for F in (meas.F_hind, meas.F_front):
+        for F in (meas.F_hind.tolist(), meas.F_front.tolist()):
             if F[1] > F_ON:
                 s["fr"] = max(s["fr"], abs(F[0]) / F[1])
-        s["umax"] = max(s["umax"], float(np.max(np.abs(u))))
+        ul = u.tolist()
+        if math.isfinite(sum(ul)):
+            s["umax"] = max(s["umax"], max(map(abs, ul)))
+        else:  # np.max's NaN, which max() then drops
+            s["umax"] = max(s["umax"], float(np.max(np.abs(u))))
         s["k"] += 1
-        if tau_max is not None and np.any(np.abs(u) >= tau_max - 1e-12):
+        if self.tau_sat is not None and any(abs(a) >= b for a, b in zip(ul, self.tau_sat)):
             s["sat"] += 1
 
     def end_step(self, t: float) -> None:
@@ -307,6 +332,10 @@ def walk_mujoco(
     prev = meas
     i = 0
     report(progress, 0.0, f"step 1 of {steps}")
+    clock = time.perf_counter
+    spent = [0.0, 0.0]  # wall time of the single- and the double-support samples [s]
+    count = [0, 0]
+    last = clock()
     try:
         while True:
             t = i * dt
@@ -319,7 +348,7 @@ def walk_mujoco(
                 report(progress, w.n / steps, f"step {w.n + 1} of {steps}")
             f = push.impulse / PUSH_DURATION if push is not None and push.t <= t < push.t + PUSH_DURATION else 0.0
             u = plant.advance(u, dt, f)
-            w.observe(t, now, u, plant.tau_max)
+            w.observe(t, now, u)
             if i % every == 0:
                 r = w.rec
                 r["t"].append(t)
@@ -329,6 +358,11 @@ def walk_mujoco(
                 r["Ff"].append(now.F_front)
                 r["ph"].append("DS" if w.phase == "DS" else f"SS {plan.gait.segments[w.segs[w.j]].label}")
             i += 1
+            ds = w.phase == "DS"
+            now_wall = clock()
+            spent[ds] += now_wall - last
+            count[ds] += 1
+            last = now_wall
             if i % 100 == 0 and cancelled(cancel):
                 raise _Stop("cancelled", f"cancelled at t = {t:.2f} s")
     except _Stop as stop:
@@ -343,5 +377,8 @@ def walk_mujoco(
         t=np.array(r["t"]), X=np.array(r["X"]).reshape(-1, 7), u=np.array(r["u"]).reshape(-1, 4),
         F_hind=np.array(r["Fh"]).reshape(-1, 2), F_front=np.array(r["Ff"]).reshape(-1, 2),
         phase=np.array(r["ph"], dtype=str), sim_time=i * dt, wall_time=wall, settings=settings,
-        touchdowns=w.touchdowns,
+        touchdowns=w.touchdowns, timing={
+            "single_support_sim": count[0] * dt, "single_support_wall": spent[0],
+            "double_support_sim": count[1] * dt, "double_support_wall": spent[1] - w.plan_wall,
+            "double_support_planning_wall": w.plan_wall},
     )

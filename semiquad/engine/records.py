@@ -55,7 +55,10 @@ class MujocoWalkResult:
         reactions, phase (k,) labels ('SS C1', 'DS', ...): samples every ``record_dt``.
         sim_time: simulated time [s]; wall_time: the run's wall-clock time [s]; settings: the run's
         arguments (rate, noise, delay, seed, ...); touchdowns: touchdowns reached (a step whose
-        double support then failed counts too).
+        double support then failed counts too). timing: where the wall time went [s]: the control
+        samples of the single supports ('single_support_sim' simulated, '..._wall' wall-clock), of the
+        double supports without their plans ('double_support_sim', '..._wall'), and the double-support
+        plans at the touchdowns ('double_support_planning_wall', SLSQP).
     """
 
     steps: tuple[MujocoStep, ...]
@@ -71,11 +74,19 @@ class MujocoWalkResult:
     wall_time: float = 0.0
     settings: dict[str, Any] = field(default_factory=dict)
     touchdowns: int = 0
+    timing: dict[str, float] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.sim_time / self.wall_time if self.wall_time > 0 else float("inf")
+
+    def phase_real_time_factor(self, phase: Literal["single", "double"]) -> float:
+        """Simulated seconds per wall-clock second of the single or the double supports' control samples
+        (the double-support plans left out: :attr:`timing`), nan if the walk had none."""
+        key = f"{phase}_support"
+        sim, wall = self.timing.get(f"{key}_sim", 0.0), self.timing.get(f"{key}_wall", 0.0)
+        return sim / wall if sim > 0 and wall > 0 else float("nan")
 
     def steady_step_length_error(self, skip: int = 2) -> float:
         """Largest |step length - nominal| over the steps after the first ``skip`` [m] (nan if none)."""
@@ -91,6 +102,7 @@ class MujocoWalkResult:
             "sim_time_s": self.sim_time,
             "wall_time_s": self.wall_time,
             "real_time_factor": self.real_time_factor,
+            "timing_s": self.timing,
             "touchdowns": self.touchdowns,
             "steady_step_length_error_m": self.steady_step_length_error(),
             "steps": [

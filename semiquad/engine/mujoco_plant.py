@@ -82,10 +82,12 @@ class MujocoPlant:
         self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
         self._tau = None if params.limits.tau_max is None else np.asarray(params.limits.tau_max, dtype=float)
         self._tau_list = None if self._tau is None else self._tau.tolist()
+        self._tau_uniform = self._tau_list is not None and len(set(self._tau_list)) == 1
         self._f6 = np.zeros(6)
         # mj_contactForce is then efc_force[adr : adr + dim] (no pyramid to decode, no adhesion to subtract)
         self._direct = (int(m.opt.cone) == int(mj.mjtCone.mjCONE_ELLIPTIC) and not np.any(m.geom_adhesion)
                         and not np.any(m.pair_adhesion))
+        self._dim3 = m.npair == 0 and bool(np.all(m.geom_condim == 3))  # every contact's dim is then 3
 
     @property
     def tau_max(self) -> NDArray[np.float64] | None:
@@ -170,7 +172,7 @@ class MujocoPlant:
         con = d.contact
         geom = con.geom.tolist()
         adr = con.efc_address.tolist()
-        dim = con.dim.tolist()
+        dim = [3] * n if self._dim3 else con.dim.tolist()
         frame = con.frame.tolist()
         hind, front = self._feet
         F = [0.0, 0.0, 0.0, 0.0]
@@ -209,8 +211,11 @@ class MujocoPlant:
         returns the applied (saturated) torques."""
         u = np.array(u, dtype=float)
         tau, lim = self._tau, self._tau_list
-        if tau is not None and lim is not None and not all(-t <= a <= t for a, t in zip(u.tolist(), lim)):
-            u = np.clip(u, -tau, tau)  # only where a limit is passed (or u is not finite)
+        if tau is not None and lim is not None:
+            ul = u.tolist()
+            if (not -lim[0] <= min(ul) <= max(ul) <= lim[0] if self._tau_uniform
+                    else not all(-t <= a <= t for a, t in zip(ul, lim))):
+                u = np.clip(u, -tau, tau)  # only where a limit is passed (np.clip keeps a NaN, as this does)
         d = self.data
         d.ctrl[:] = u
         d.xfrc_applied[self._platform, 0] = push

@@ -110,6 +110,7 @@ class _Walker:
         self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
         tau = plant.tau_max
         self.tau_sat = None if tau is None else (tau - 1e-12).tolist()  # a torque this large is saturated
+        self.tau_uniform = tau is not None and len(set(self.tau_sat)) == 1
 
     # --- phases -----------------------------------------------------------------------------------
 
@@ -229,12 +230,13 @@ class _Walker:
             if F[1] > F_ON:
                 s["fr"] = max(s["fr"], abs(F[0]) / F[1])
         ul = u.tolist()
-        if math.isfinite(sum(ul)):
-            s["umax"] = max(s["umax"], max(map(abs, ul)))
-        else:  # np.max's NaN, which max() then drops
-            s["umax"] = max(s["umax"], float(np.max(np.abs(u))))
+        finite = math.isfinite(sum(ul))
+        big = max(map(abs, ul)) if finite else float(np.max(np.abs(u)))  # np.max's NaN, which max() drops
+        s["umax"] = max(s["umax"], big)
         s["k"] += 1
-        if self.tau_sat is not None and any(abs(a) >= b for a, b in zip(ul, self.tau_sat)):
+        sat = self.tau_sat
+        if sat is not None and (big >= sat[0] if finite and self.tau_uniform else
+                                any(abs(a) >= b for a, b in zip(ul, sat))):
             s["sat"] += 1
 
     def end_step(self, t: float) -> None:

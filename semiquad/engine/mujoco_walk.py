@@ -110,7 +110,7 @@ class _Walker:
         self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
         tau = plant.tau_max
         self.tau_sat = None if tau is None else (tau - 1e-12).tolist()  # a torque this large is saturated
-        self.tau_uniform = tau is not None and len(set(self.tau_sat)) == 1
+        self.tau_uniform = self.tau_sat is not None and len(set(self.tau_sat)) == 1
 
     # --- phases -----------------------------------------------------------------------------------
 

@@ -73,7 +73,8 @@ class _StopAfter(threading.Event):
         return self.n < 0
 
 
-def _assert_same_walk(a, b, tol: float = 1e-9) -> None:
+def _assert_same_walk(a, b, tol: float = 0.0) -> None:
+    """The same walk; tol 0: bit for bit (the optimised loop does the same float operations)."""
     assert (a.status, a.reason, a.touchdowns, a.sim_time) == (b.status, b.reason, b.touchdowns, b.sim_time)
     assert np.array_equal(a.t, b.t) and np.array_equal(a.phase, b.phase)
     for name in ("X", "u", "F_hind", "F_front"):

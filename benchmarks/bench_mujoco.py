@@ -1,7 +1,6 @@
 """The walk in MuJoCo (issue 15) against real time, the own-model walk and the pre-change loop, same run.
 
-All walk the first single support of the shipped plan and its double support until the MuJoCo
-walk ends (it falls in the first double support, docs/mujoco.md), with the double-support plan
+All walk one step of the shipped plan (its first single support and double support), with the double-support plan
 warm-started from an untimed walk (``warm_starts=``). Rows: simulated seconds per wall-clock second
 of the whole walk, of its single-support control samples and of its double-support ones (the
 double-support plan, SLSQP at the touchdown, left out: ``MujocoWalkResult.timing``), each against

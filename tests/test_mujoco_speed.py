@@ -86,12 +86,13 @@ def _assert_same_walk(a, b, tol: float = 0.0) -> None:
 
 
 def test_the_nominal_walk_is_the_reference_loops(plan):
-    """The shipped walk (its single support, touchdown, double-support plan and control until it
-    fails) at every 1 ms sample: the same status, reason, phases and records as the pre-change loop."""
+    """Two steps of the shipped walk (a hind- and a front-stance single support, touchdowns,
+    double-support plans and control) at every 1 ms sample: the same status, reason, phases, step
+    records and time series as the pre-change loop, bit for bit."""
     warm = dict(plan.ds_warm_starts)
-    a = walk_mujoco(plan, 1, record_dt=1e-3, warm_starts=dict(warm))
-    b = walk_mujoco_reference(plan, 1, record_dt=1e-3, warm_starts=dict(warm))
-    assert a.touchdowns == 1 and a.sim_time > 2.5
+    a = walk_mujoco(plan, 2, record_dt=1e-3, warm_starts=dict(warm))
+    b = walk_mujoco_reference(plan, 2, record_dt=1e-3, warm_starts=dict(warm))
+    assert a.status == "ok" and len(a.steps) == 2 and a.steps[1].stance == "front"
     _assert_same_walk(a, b)
 
 

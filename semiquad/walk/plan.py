@@ -26,7 +26,10 @@ from semiquad.vhc.gait import GaitResult, compute_gait, thesis_balanced_gait
 from semiquad.walk.cycle import GaitCycle, WalkError, gait_cycle
 from semiquad.walk.hybrid_controller import HybridGaitController, design_hybrid_controller
 from semiquad.walk.impact import ImpactModel
+from semiquad.walk.landing import LandingAim, landing_aim
 from semiquad.walk.stance import Stance
+
+LANDING_DEPTH = 0.0  # [m]: the default landing aim of design_walk (semiquad.walk.landing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +44,8 @@ class WalkPlan:
         ds_duration: planned double-support duration [s]; ds_settle: its settling time [s];
             ds_margin: the force margin its controller keeps [N]; held_liftoff: the swing foot stays
             held until its normal force would turn negative; impact_model: 'rigid' or 'stop'.
+        landing_depth: how far below the ground each step's last segment aims its swing foot [m]
+            (:mod:`semiquad.walk.landing`; 0: the gait's own grazing touchdown).
         ds_warm_starts: per gait step, lead-in coefficients the double-support plans before it start
             from (:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration`); empty by
             default. Walks copy it and never write it back (``simulate_walk(warm_starts=)``).
@@ -55,12 +60,22 @@ class WalkPlan:
     ds_margin: float = 0.05
     held_liftoff: bool = True
     impact_model: ImpactModel = "rigid"
+    landing_depth: float = 0.0
     _schedules: dict[int, GainSchedule | None] = field(
         init=False, repr=False, compare=False, default_factory=dict
     )
     ds_warm_starts: dict[int, NDArray[np.float64]] = field(
         init=False, repr=False, compare=False, default_factory=dict
     )
+    _aims: dict[int, LandingAim | None] = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def landing(self, k: int) -> LandingAim | None:
+        """Segment k's landing aim when it is its step's last and ``landing_depth`` > 0, else None."""
+        if k not in self._aims:
+            last = any(ks[-1] == k for ks in self.steps)
+            self._aims[k] = landing_aim(self.gait.segments[k], self.landing_depth) if (
+                last and self.landing_depth > 0) else None
+        return self._aims[k]
 
     def schedule(self, k: int) -> GainSchedule | None:
         """The one-state evaluation of segment k's controller (built on first use, kept with the
@@ -124,6 +139,7 @@ def design_walk(
     w_y: float = 1e3,
     w_dy: float = 10.0,
     controller: Literal["hybrid", "segments"] = "hybrid",
+    landing_depth: float = LANDING_DEPTH,
 ) -> WalkPlan:
     """Controllers for every segment of the gait (default: the thesis's balanced gait).
 
@@ -136,6 +152,9 @@ def design_walk(
     orbit, and the double support hands over a start some 0.1-0.2 rad off the gait's (its poses
     cannot be held at rest, :func:`semiquad.walk.cycle.holdable_start`), which the half swing must absorb.
 
+    landing_depth: each step's last segment aims its swing foot this far below the ground [m]
+    (:mod:`semiquad.walk.landing`; 0 keeps the gait's grazing touchdown).
+
     Raises:
         WalkError: an unknown controller, a gait the walk cannot run, no hybrid controller.
     """
@@ -144,7 +163,7 @@ def design_walk(
     robot = robot or Robot.load()
     gait = gait or compute_gait(robot, thesis_balanced_gait(), samples=101)
     cycle = gait_cycle(robot, gait)
-    settings = dict(ds_duration=float(ds_duration), impact_model=impact_model)
+    settings = dict(ds_duration=float(ds_duration), impact_model=impact_model, landing_depth=float(landing_depth))
     if controller == "segments":
         ctrls, methods = [], []
         # r = 1: the walk keeps the input weight it was measured with (the rocking-orbit default is

@@ -100,7 +100,8 @@ def _single_supports(
             raise _Supported("cancelled")
         until = "touchdown" if j == len(segs) - 1 else "switch"
         seg = plan.gait.segments[k]
-        ss = SingleSupport(plan.model, plan.controllers[k], stance, plan.mu, plan.schedule(k), tau_max=tau_max)
+        ss = SingleSupport(plan.model, plan.controllers[k], stance, plan.mu, plan.schedule(k), tau_max=tau_max,
+                           aim=plan.landing(k))
         r = ss.run(
             X, dX, t, until=until, nominal_duration=seg.swing.duration, sample_dt=sample_dt,
             held=plan.held_liftoff and j == 0 and n + first_step > 0,

@@ -29,6 +29,7 @@ from semiquad.control.controller import TransverseController
 from semiquad.control.gain_schedule import GainSchedule
 from semiquad.model.floating import FloatingModel
 from semiquad.walk.impact import cone_margin
+from semiquad.walk.landing import LandingAim
 from semiquad.walk.plant import plant
 from semiquad.walk.stance import Stance, joint_torques, stance_coordinates, swing_point
 
@@ -83,8 +84,10 @@ class SingleSupport:
     def __init__(
         self, model: FloatingModel, controller: TransverseController, stance: Stance, mu: float,
         schedule: GainSchedule | None = None, tau_max: NDArray[np.float64] | None = None,
+        aim: LandingAim | None = None,
     ):
         self.m, self.ctrl, self.stance, self.mu = model, controller, stance, mu
+        self._aim = aim  # the step's landing aim (semiquad.walk.landing) for its last segment, or None
         # the motors' limits (n-1,) [N m] in joint order as plain floats (checked at every evaluation), or None
         self._tau = None if tau_max is None else [float(t) for t in np.asarray(tau_max).tolist()]
         self.nd = model.ndof
@@ -122,6 +125,8 @@ class SingleSupport:
     def torque(self, X: NDArray[np.float64], dX: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint torques (n-1,) [N m] of the transverse controller (eq. 73), saturated at ``tau_max``."""
         q, dq = self.coords(X, dX)
+        if self._aim is not None:
+            q, dq = self._aim.shift(q, dq)
         u = joint_torques(self._torque(0.0, q, dq), self.stance)
         if self._tau is None or all(abs(a) <= t for a, t in zip(u.tolist(), self._tau)):
             return u  # plain floats: this runs at every right-hand-side evaluation

@@ -1,0 +1,88 @@
+"""A step's last segment aims its swing foot below the ground, so that it lands before the turning point.
+
+The thesis's balanced steps land at the last segment's turning point, where the swing foot comes to
+rest on the ground: the shipped gait's foot reaches the ground there to within 1 um (a grazing
+touchdown). A foot that ends that segment a millimetre high, from sensor noise or a robot that is
+not the model, rocks back up with the orbit and never lands (measured in MuJoCo: noise 3e-4 rad,
+the hind foot turned 0.8-1.8 mm above the ground three times, docs/mujoco.md).
+
+:class:`LandingAim` shifts the last segment's constraint on the chain's last joint (the swing knee,
+q_n) over the second half of the segment's theta range,
+
+    q_n = phi_n(theta) + delta s(u),   u = (theta - theta_a) / (theta_e - theta_a) clipped to [0, 1],
+    s(u) = 3 u^2 - 2 u^3,              delta = -depth / (dh/dq_n)  at the turning point,
+
+theta_a halfway from the segment's start to its turning point theta_e, h the swing foot's height:
+to first order the foot ends ``depth`` below the ground, so it lands before the turning point with a
+small downward speed. The controller of the segment is kept: it is fed the shifted coordinates
+(q_n - delta s, dq_n - delta s'(u) dtheta / (theta_e - theta_a)), so it tracks the shifted
+constraint.
+
+Units: angles [rad], lengths [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+
+from semiquad.errors import SemiQuadError
+from semiquad.vhc.gait import SegmentResult
+
+
+class LandingError(SemiQuadError, ValueError):
+    """A landing aim cannot be built (bad depth, a segment that does not move)."""
+
+
+@dataclass(frozen=True)
+class LandingAim:
+    """The shift of the chain's last joint over [theta_a, theta_e] (module doc); delta [rad]."""
+
+    theta_a: float
+    theta_e: float
+    delta: float
+
+    def offset(self, theta: float, dtheta: float) -> tuple[float, float]:
+        """(delta s(u), d/dt of it) at (theta [rad], dtheta [rad/s])."""
+        w = self.theta_e - self.theta_a
+        u = (theta - self.theta_a) / w
+        if u <= 0.0:
+            return 0.0, 0.0
+        if u >= 1.0:
+            return self.delta, 0.0
+        return self.delta * u * u * (3.0 - 2.0 * u), self.delta * 6.0 * u * (1.0 - u) * dtheta / w
+
+    def shift(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The coordinates the segment's controller is fed: (q, dq) (n,) with the shift taken off q_n."""
+        q = np.array(q, dtype=float)
+        dq = np.array(dq, dtype=float)
+        d, dd = self.offset(float(q[0]), float(dq[0]))
+        q[-1] -= d
+        dq[-1] -= dd
+        return q, dq
+
+
+def landing_aim(segment: SegmentResult, depth: float) -> LandingAim:
+    """The aim of a step's last segment: its swing foot ``depth`` [m] below the ground at the turning point.
+
+    Raises:
+        LandingError: depth not in (0, 0.05] m, a segment without a turning point, or a swing foot whose
+            height does not depend on q_n there.
+    """
+    if not (np.isfinite(depth) and 0 < depth <= 0.05):
+        raise LandingError(f"depth: expected 0 < depth <= 0.05 m, found {depth!r}")
+    sw = segment.swing
+    if sw.end != "turning" or sw.theta_end == sw.theta0:
+        raise LandingError(f"segment {segment.label}: expected a turning point, found the end {sw.end!r}")
+    q_end = segment.profile.q[-1]
+    dh = float(segment.robot.joint_jacobians(q_end)[-1, 1, -1])
+    if abs(dh) < 1e-6:
+        raise LandingError(f"segment {segment.label}: the swing foot's height does not move with q_n "
+                           f"(dh/dq_n = {dh:.3g} m/rad)")
+    th0, the = float(sw.theta0), float(sw.theta_end)
+    return LandingAim(theta_a=0.5 * (th0 + the), theta_e=the, delta=-float(depth) / dh)

@@ -88,9 +88,10 @@ def _assert_same_walk(a, b, tol: float = 0.0) -> None:
 def test_the_nominal_walk_is_the_reference_loops(plan):
     """Two steps of the shipped walk (a hind- and a front-stance single support, touchdowns,
     double-support plans and control) at every 1 ms sample: the same status, reason, phases, step
-    records and time series as the pre-change loop, bit for bit."""
+    records and time series as the pre-change loop, bit for bit (without the lead-in tracker, which
+    the pre-change loop did not have)."""
     warm = dict(plan.ds_warm_starts)
-    a = walk_mujoco(plan, 2, record_dt=1e-3, warm_starts=dict(warm))
+    a = walk_mujoco(plan, 2, record_dt=1e-3, warm_starts=dict(warm), lead_in=0.0)
     b = walk_mujoco_reference(plan, 2, record_dt=1e-3, warm_starts=dict(warm))
     assert a.status == "ok" and len(a.steps) == 2 and a.steps[1].stance == "front"
     _assert_same_walk(a, b)
@@ -99,7 +100,7 @@ def test_the_nominal_walk_is_the_reference_loops(plan):
 def test_noise_delay_and_a_push_are_the_reference_loops(plan):
     """Sensor noise (seeded), the one-sample delay and a push: the first 1.0 s as the pre-change loop."""
     kw = dict(noise=1e-3, delay=True, seed=3, push=Push(0.2, 0.3), record_dt=2e-3)
-    a = walk_mujoco(plan, 1, cancel=_StopAfter(9), **kw)
+    a = walk_mujoco(plan, 1, cancel=_StopAfter(9), lead_in=0.0, **kw)
     b = walk_mujoco_reference(plan, 1, cancel=_StopAfter(9), **kw)
     assert a.status == "cancelled" and a.sim_time == pytest.approx(1.0, abs=2e-3)
     _assert_same_walk(a, b)

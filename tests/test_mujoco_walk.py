@@ -172,3 +172,46 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
         dev.append(np.max(np.abs(near.X[:k] - nominal.X[:k])))
     assert dev[0] < 5e-3
     assert 1.6 < dev[1] / dev[0] < 2.4
+
+
+def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
+    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok', every step within 1 mm
+    of the gait's (measured 0.72 mm). Without the lead-in tracker (``lead_in=0``) the delay alone
+    makes the first double support fall: the closed-chain controller leaves the rotation about the
+    old stance foot open-loop while the landed foot carries almost nothing (docs/mujoco.md)."""
+    res = walk_mujoco(plan, 20, noise=1e-4, delay=True)
+    assert res.status == "ok", res.reason
+    for s in res.steps:
+        assert abs(s.step_length - s.nominal_step_length) < 1e-3, s
+    bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
+    assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
+
+
+def test_a_slip_is_sliding_not_the_rolling_of_the_foot_spheres(plan, semiquad_robot):
+    """Over the first double support the hind foot's centre moves ~4 mm while its shin turns: the
+    2 mm sphere rolls (centre move = r x rotation to within 0.5 mm), and the slide the check measures
+    stays under 1 mm."""
+    import semiquad.engine.mujoco_walk as mw
+
+    seen = {}
+    orig = mw._Walker.observe
+
+    def observe(self, t, meas, u):
+        if self.phase == "DS":
+            if "a" not in seen:
+                seen["a"] = self.plant.feet_rolling()
+            seen["b"] = self.plant.feet_rolling()
+            seen["slide"] = self.plant.slide(seen["a"])
+        return orig(self, t, meas, u)
+
+    mw._Walker.observe = observe
+    try:
+        res = walk_mujoco(plan, 1)
+    finally:
+        mw._Walker.observe = orig
+    assert res.status == "ok"
+    a, b = seen["a"], seen["b"]
+    moved = b[0] - a[0]
+    rolled = 0.002 * (b[1] - a[1])
+    assert abs(moved) > 3e-3 and abs(moved - rolled) < 5e-4
+    assert abs(seen["slide"][0]) < 1e-3 and res.steps[0].stance_slip < 3e-3

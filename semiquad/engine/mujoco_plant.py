@@ -78,6 +78,8 @@ class MujocoPlant:
         self._joint_bodies = np.array([m.body(b).id for b in ("hind_shin", "hind_thigh", "front_thigh", "front_shin")])
         self._joint_body_list = self._joint_bodies.tolist()
         self._hind_site, self._front_site = self._foot_sites.tolist()
+        self._foot_bodies = [int(m.geom_bodyid[g]) for g in self._feet]
+        self._radius = float(self.contact.foot_radius)
         self._platform = m.body("platform").id
         self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
         self._tau = None if params.limits.tau_max is None else np.asarray(params.limits.tau_max, dtype=float)
@@ -122,6 +124,24 @@ class MujocoPlant:
         """The true foot points' x (hind, front) [m] (:meth:`feet`'s first column, plain floats)."""
         sx = self.data.site_xpos
         return float(sx[self._hind_site, 0]), float(sx[self._front_site, 0])
+
+    def feet_rolling(self) -> tuple[float, float, float, float]:
+        """Each foot's centre x and its body's rotation about +y, (x_hind, beta_hind, x_front, beta_front)
+        [m, rad]: a foot sphere of radius r that rolls without sliding moves its centre by r dbeta, so
+        dx - r dbeta (beta's change wrapped) is how far it slid."""
+        sx, xm = self.data.site_xpos, self.data.xmat
+        bh, bf = self._foot_bodies
+        return (float(sx[self._hind_site, 0]), math.atan2(float(xm[bh, 2]), float(xm[bh, 0])),
+                float(sx[self._front_site, 0]), math.atan2(float(xm[bf, 2]), float(xm[bf, 0])))
+
+    def slide(self, anchor: tuple[float, float, float, float]) -> tuple[float, float]:
+        """How far each foot (hind, front) slid since :meth:`feet_rolling` read ``anchor`` [m]: its
+        centre's move less what rolling gives (the spheres roll as the shins turn: 2 mm x 2 rad in a
+        double support)."""
+        now = self.feet_rolling()
+        r = self._radius
+        return tuple(  # type: ignore[return-value]
+            (now[k] - anchor[k]) - r * math.remainder(now[k + 1] - anchor[k + 1], 2 * math.pi) for k in (0, 2))
 
     def feet_velocity(self) -> NDArray[np.float64]:
         """True foot point velocities (2, 2) [m/s]."""

@@ -25,7 +25,8 @@ Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as 
 the links are lines without knee geometry, and the double-support plans keep every joint >= 5 mm up
 (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), the stance foot off the ground for
 more than :data:`AIRBORNE_TIME`, no touchdown within 3 nominal single-support times, or no double
-support plan), 'slipped' (a supporting foot drifted more than :data:`SLIP_LIMIT`), 'diverged' (MuJoCo
+support plan), 'slipped' (a supporting foot slid more than :data:`SLIP_LIMIT`: its centre's move less what
+its sphere's rolling gives, :meth:`MujocoPlant.slide`), 'diverged' (MuJoCo
 unstable, or a speed over 1e3), 'cancelled'.
 
 Units: t [s], lengths [m], angles [rad], forces [N], torques [N m], impulses [N s].
@@ -53,6 +54,7 @@ from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
+from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.stance import Stance, joint_torques
 
@@ -62,8 +64,9 @@ F_ON = 1.0  # [N]: a foot is in contact above this normal force
 F_OFF = 0.05  # [N]: and has lifted off below this one
 FALL_HEIGHT = 0.0  # [m]: a knee or hip this low has reached the ground
 AIRBORNE_TIME = 0.02  # [s]: the stance foot unloaded this long has left the ground
-SLIP_LIMIT = 0.005  # [m]: a supporting foot that drifts this far has slipped
+SLIP_LIMIT = 0.005  # [m]: a supporting foot that slides this far has slipped
 PUSH_DURATION = 0.05  # [s]: a push's impulse is spread over this long
+LEAD_IN = 0.1  # [s]: the first part of each double support run by the lead-in tracker (semiquad.walk.lead_in_tracker)
 MAX_SPEED = 1e3
 
 
@@ -100,8 +103,10 @@ class _Walker:
     """The phase machine of one MuJoCo walk (module docstring)."""
 
     def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
-                 warm_starts: dict[int, NDArray[np.float64]]):
+                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float = 0.0):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
+        self.lead_in = float(lead_in)
+        self.tracker: LeadInTracker | None = None
         self.warm = warm_starts
         self.steps: list[MujocoStep] = []
         self.n = 0
@@ -125,7 +130,7 @@ class _Walker:
         feet = self.plant.feet()
         self.si, self.wi = (0, 1) if self.stance == "hind" else (1, 0)
         self.swing_x0 = float(feet[self.wi, 0])
-        self.anchor_x = (float(feet[0, 0]), float(feet[1, 0]))
+        self.anchor = self.plant.feet_rolling()
         F = (meas.F_hind, meas.F_front)
         self.lifted = F[self.wi][1] < F_OFF
         self.unloaded_since: float | None = None
@@ -149,12 +154,15 @@ class _Walker:
             ds_plan = fr.plan
         except (DoubleSupportError, WalkError) as e:
             raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
+        if self.lead_in > 0:
+            robot = p.gait.segments[self.segs[-1]].robot  # the stance chain the step ran on
+            self.tracker = design_lead_in_tracker(robot, self.stance, ds_plan, min(self.lead_in, ds_plan.duration))
         self.plan_wall += time.perf_counter() - t0
         self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
         self.phase = "DS"
         self.t_td = t
         self.t_ds_end = t + p.ds_duration + p.ds_settle
-        self.anchor_x = self.plant.feet_x()
+        self.anchor = self.plant.feet_rolling()
 
     # --- one control sample -----------------------------------------------------------------------
 
@@ -167,6 +175,8 @@ class _Walker:
                 if self.n >= self.n_steps:
                     raise _Stop("ok", f"{self.n_steps} steps walked")
                 self.start_single(t, meas)
+            elif self.tracker is not None and t - self.t_td < self.tracker.duration:
+                return self.tracker.torque(t - self.t_td, meas.X, meas.dX)
             else:
                 return self.ds.command(t - self.t_td, meas.X, meas.dX).u
         p = self.plan
@@ -174,6 +184,11 @@ class _Walker:
         ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
+        aim = p.landing(k)
+        if aim is not None:
+            d, dd = aim.offset(q[0], dq[0])
+            q[-1] -= d
+            dq[-1] -= dd
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, np.array(q), np.array(dq))  # compiled, one state
         self.x_perp = x
         T = orb.period
@@ -219,9 +234,8 @@ class _Walker:
             raise _Stop("diverged", f"step {self.n}, t = {t:.3f} s: {why or 'a speed passed 1e3'}")
         if pl.lowest_joint() < FALL_HEIGHT:
             raise _Stop("fell", f"step {self.n}, t = {t:.3f} s: a knee or hip reached the ground")
-        fx = pl.feet_x()
-        ax = self.anchor_x
-        drift = abs(fx[self.si] - ax[self.si]) if self.phase == "SS" else max(abs(fx[0] - ax[0]), abs(fx[1] - ax[1]))
+        sl = pl.slide(self.anchor)  # rolling of the foot spheres excluded
+        drift = abs(sl[self.si]) if self.phase == "SS" else max(abs(sl[0]), abs(sl[1]))
         if drift > SLIP_LIMIT:
             raise _Stop("slipped", f"step {self.n}, t = {t:.3f} s: a supporting foot slid {1e3 * drift:.1f} mm")
         s = self.stats
@@ -282,6 +296,7 @@ def walk_mujoco(
     contact: ContactSettings | None = None,
     record_dt: float = 0.01,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
+    lead_in: float = LEAD_IN,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -322,9 +337,11 @@ def walk_mujoco(
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)
-    w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts)
+    w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts,
+                lead_in)
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
-                    seed=int(seed), mismatch=robot_mismatch is not None, terrain=terrain is not None,
+                    seed=int(seed), lead_in=float(lead_in), mismatch=robot_mismatch is not None,
+                    terrain=terrain is not None,
                     push=None if push is None else [push.t, push.impulse], timestep=plant.timestep)
     every = max(1, round(record_dt / dt))
     status, reason = "ok", ""

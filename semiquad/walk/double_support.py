@@ -35,6 +35,7 @@ starts from that moving state.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
@@ -45,6 +46,7 @@ from numpy.typing import NDArray
 
 from semiquad.model.floating import FloatingModel
 from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.ds_command import CompiledCommand
 from semiquad.walk.ds_kernel import kernel
 from semiquad.walk.force_distribution import DoubleSupportCommand, distribute
 from semiquad.walk.impact import cone_margin
@@ -79,8 +81,27 @@ class DoubleSupportController:
     tau_max: NDArray[np.float64] | None = None
 
     def command(self, t: float, X: npt.ArrayLike, dX: npt.ArrayLike) -> DoubleSupportCommand:
-        """Torques and predicted reactions at (t, X, dX) (eq. DS1)."""
+        """Torques and predicted reactions at (t, X, dX) (eq. DS1).
+
+        With ``compiled`` and a kernel, one C call (:class:`~semiquad.walk.ds_command.CompiledCommand`:
+        ``command_at(plan.reference(t), X, dX)`` to round-off); else that numpy composition.
+        """
+        fast = self._compiled_command
+        if fast is not None:
+            cmd = fast(t, X, dX)
+            if cmd is not None:
+                return cmd
         return self.command_at(self.plan.reference(t), X, dX)[0]
+
+    @functools.cached_property
+    def _compiled_command(self) -> CompiledCommand | None:
+        """The C command of this controller (made on first use), or None (not compiled, no kernel)."""
+        kern = kernel(self.model) if self.compiled else None
+        if kern is None:
+            return None
+        tau = None if self.tau_max is None else np.array(self.tau_max, dtype=float)
+        return CompiledCommand(kern, self.plan, kp=float(self.kp), kd=float(self.kd), mu=float(self.mu),
+                               margin=float(self.margin), tau_max=tau)
 
     def command_at(
         self,

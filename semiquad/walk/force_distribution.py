@@ -11,7 +11,7 @@ solver, exact at its optimum like the enumeration of active sets it replaces: th
 ~1e-9, ``tests/test_double_support.py``).
 
 Linear algebra for one state (numpy; the same steps in C in :mod:`semiquad.walk.ds_kernel`, used
-when compiled): M, h, J and dJ dX from one compiled call
+when compiled, the torque-limited branch too): M, h, J and dJ dX from one compiled call
 (:meth:`~semiquad.model.floating.FloatingModel.step_terms`); Z and the minimum-norm ddX_p from one
 complete QR of J^T, n and the minimum-norm F_0 from one of J_b (LAPACK called directly: the
 wrappers cost more than the factorizations). Z is orthonormal and n a unit vector, so (ddX, F, u)
@@ -178,9 +178,13 @@ def distribute(
         if status == 1:
             x = cone_qp(*qp)
             out = k.finish(x[:3], float(x[3]))
-        cmd = DoubleSupportCommand(out[:4], out[4:6], out[6:8], float(out[15]), float(out[16]), status == 1)
-        if tau_max is None or all(abs(a) <= t for a, t in zip(out[:4].tolist(), tau_max.tolist())):
-            return cmd, out[8:15]
+        if tau_max is not None and not all(abs(a) <= t for a, t in zip(out[:4].tolist(), tau_max.tolist())):
+            status, out, qp = k.limited(np.asarray(tau_max, dtype=float), float(margin))  # the C of _within_limits
+            if status == 2:
+                x = cone_qp(*qp)
+                out = k.finish(x[:3], float(x[3]))
+        cmd = DoubleSupportCommand(out[:4], out[4:6], out[6:8], float(out[15]), float(out[16]), status != 0)
+        return cmd, out[8:15]
     M, h, J, Jd = model.step_terms(X, dX)
     Q, qr = _qr(J.T)  # J^T = Q1 R
     Z = Q[:, 4:]  # (7, 3) orthonormal, J Z = 0

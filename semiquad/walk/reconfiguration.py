@@ -53,6 +53,11 @@ class ReconfigurationPlan:
         object.__setattr__(self, "_knots", self._spline.x.tolist())
         object.__setattr__(self, "_coeffs", np.ascontiguousarray(np.moveaxis(self._spline.c, 0, 1)))
 
+    def spline_pieces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The spline's knots (n,) [s] and per-interval coefficients (n - 1, 4, 7), highest power first
+        (the numbers :meth:`reference` evaluates; copies)."""
+        return np.array(self._knots), self._coeffs.copy()
+
     def reference(
         self, t: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

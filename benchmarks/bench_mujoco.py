@@ -5,7 +5,8 @@ warm-started from an untimed walk (``warm_starts=``). Rows: simulated seconds pe
 of the whole walk, of its single-support control samples and of its double-support ones (the
 double-support plan, SLSQP at the touchdown, left out: ``MujocoWalkResult.timing``), each against
 the own-model walk's and against the loop as it was before its speed work
-(tests/_mujoco_walk_reference.py, a frozen copy); the cold walk (its plan not warm-started). Each
+(tests/_mujoco_walk_reference.py, a frozen copy of the loop: it calls the live controllers, so a
+controller's speed-up shows in both); the cold walk (its plan not warm-started). Each
 walk is run three times, alternating, and the fastest run kept. BLAS pinned to one thread.
 Run: ``python -m benchmarks mujoco``.
 """

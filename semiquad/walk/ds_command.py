@@ -100,7 +100,7 @@ class CompiledCommand:
                 raise np.linalg.LinAlgError("the double-support distribution met a singular factorization")
             return None
         out = s[_OUT:_OUT + 17].copy()
-        return DoubleSupportCommand(out[:4], out[4:6], out[6:8], float(out[15]), float(out[16]), st == 3)
+        return DoubleSupportCommand(out[:4], out[4:6], out[6:8], out.item(15), out.item(16), st == 3)
 
     def reference(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """X_r, dX_r, ddX_r at t (7,) each, as the C command evaluates them."""

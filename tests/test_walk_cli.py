@@ -36,3 +36,15 @@ def test_largest_survived_stops_at_the_first_failure_on_each_side():
     got = largest_survived(rows, 3)
     assert got["q2"] == (-0.1, 0.05) and got["q3"] == (-0.05, 0.0)
     assert got["q4"] == (-0.05, None)
+
+
+def test_mujoco_walk_command_takes_the_lead_in_and_the_landing_aim(tmp_path, capsys):
+    """`--engine mujoco --delay`: 'ok' with the default lead-in; `--lead-in 0` falls in the first double
+    support (exit 1) and says so; `--landing-depth` reaches the plan and the report."""
+    out = tmp_path / "mj.json"
+    assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--landing-depth", "0.002",
+                 "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["status"] == "ok" and rep["landing_depth"] == 0.002 and rep["settings"]["lead_in"] == 0.1
+    assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--lead-in", "0"]) == 1
+    assert "status: fell" in capsys.readouterr().out

@@ -27,6 +27,7 @@ def walk_report(
     return_map: bool = False,
     scan: bool = False,
     saturate: bool = True,
+    landing_depth: float = 0.0,
     log=None,
 ) -> dict:
     """The walk's numbers as a JSON-ready dict (see the module docstring).
@@ -40,9 +41,9 @@ def walk_report(
 
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
-    plan = design_walk(controller=controller)  # type: ignore[arg-type]
+    plan = design_walk(controller=controller, landing_depth=landing_depth)  # type: ignore[arg-type]
     out: dict = {"controller": controller, "steps_asked": steps, "offset_std_rad": offset, "seed": seed,
-                 "saturate": saturate}
+                 "saturate": saturate, "landing_depth": landing_depth}
     tau = plan.tau_max
     out["tau_max"] = None if tau is None else tau.tolist()
     if plan.hybrid is not None:
@@ -183,17 +184,23 @@ def _print(rep: dict) -> None:
 
 
 def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, delay: bool = False,
-                  seed: int = 0, controller: str = "hybrid", log=None) -> dict:
-    """The MuJoCo walk's numbers as a JSON-ready dict (:func:`semiquad.engine.walk_mujoco`)."""
+                  seed: int = 0, controller: str = "hybrid", lead_in: float | None = None,
+                  landing_depth: float = 0.0, log=None) -> dict:
+    """The MuJoCo walk's numbers as a JSON-ready dict (:func:`semiquad.engine.walk_mujoco`); lead_in
+    None: the engine's default (:data:`semiquad.engine.mujoco_walk.LEAD_IN`); landing_depth [m]: the
+    plan's landing aim (:mod:`semiquad.walk.landing`)."""
     from semiquad.engine import walk_mujoco
+    from semiquad.engine.mujoco_walk import LEAD_IN
     from semiquad.walk import design_walk
 
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
-    plan = design_walk(controller=controller)  # type: ignore[arg-type]
+    plan = design_walk(controller=controller, landing_depth=landing_depth)  # type: ignore[arg-type]
     res = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=seed,
+                      lead_in=LEAD_IN if lead_in is None else lead_in,
                       progress=lambda f, msg: say(f"mujoco: {msg}"))
-    out = {"engine": "mujoco", "controller": controller, "steps_asked": steps, **res.to_dict()}
+    out = {"engine": "mujoco", "controller": controller, "steps_asked": steps, "landing_depth": landing_depth,
+           **res.to_dict()}
     return out
 
 
@@ -212,7 +219,8 @@ def _print_mujoco(rep: dict) -> None:
 def _cmd_walk(args) -> int:
     if args.engine == "mujoco":
         rep = mujoco_report(steps=args.steps, rate=args.rate, noise=args.noise, delay=args.delay, seed=args.seed,
-                            controller=args.controller, log=lambda m: print(m, file=sys.stderr))
+                            controller=args.controller, lead_in=args.lead_in, landing_depth=args.landing_depth,
+                            log=lambda m: print(m, file=sys.stderr))
         _print_mujoco(rep)
         if args.json:
             Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
@@ -220,7 +228,8 @@ def _cmd_walk(args) -> int:
         return 0 if rep["status"] == "ok" else 1
     rep = walk_report(
         steps=args.steps, offset=args.offset, seed=args.seed, controller=args.controller,
-        return_map=args.return_map, scan=args.scan, saturate=args.saturate, log=lambda m: print(m, file=sys.stderr),
+        return_map=args.return_map, scan=args.scan, saturate=args.saturate, landing_depth=args.landing_depth,
+        log=lambda m: print(m, file=sys.stderr),
     )
     _print(rep)
     if args.json:
@@ -247,6 +256,10 @@ def register_cli(sub) -> None:
     p.add_argument("--noise", type=float, default=0.0,
                    help="MuJoCo: std of the measurement noise on X [rad, m] (default 0; dX gets 10x it per s)")
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
+    p.add_argument("--lead-in", type=float_in(0.0, 4.5), default=None,
+                   help="MuJoCo: seconds of each double support run by the lead-in tracker (default 0.1; 0: none)")
+    p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=0.0,
+                   help="aim each step's last segment's swing foot this far below the ground [m] (default 0)")
     p.add_argument("--unlimited-torque", dest="saturate", action="store_false",
                    help="own model: motors without the robot file's torque limits (by default they have them, "
                         "as MuJoCo's do)")

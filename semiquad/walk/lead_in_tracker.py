@@ -16,7 +16,8 @@ chain (eq. 4, the old stance foot pinned, the landed foot free):
     M(q) ddq + C(q, dq) dq + G(q) = B u,      x = [q; dq] (2n,), u (n-1,),
 
 linearized along the plan's reference x_r(t) (:func:`semiquad.walk.stance.stance_coordinates` of
-the plan's X_r, dX_r) every ``dt`` seconds by central differences, dx = A(t) x + B(t) du. The
+the plan's X_r, dX_r) every ``dt`` seconds (A by central differences, B = [0; M^-1 B] exactly),
+dx = A(t) x + B(t) du. The
 feed-forward u_r(t) is rows 2..n of the reference's inverse dynamics M ddq_r + C dq_r + G; row 1 (the
 unactuated ankle) is what the landed foot's planned force gives, ``residual``. The gains come from
 the discrete-time Riccati recursion of the zero-order-hold discretization over dt,
@@ -159,13 +160,14 @@ def _zero_order_hold(
 def _linearization(
     robot: Robot, q: NDArray[np.float64], dq: NDArray[np.float64], u: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A (k, 2n, 2n), B (k, 2n, n-1) of dx/dt = [dq; ddq(q, dq, u)] by central differences."""
+    """A (k, 2n, 2n) of dx/dt = [dq; ddq(q, dq, u)] by central differences, and B (k, 2n, n-1) exactly:
+    ddq is affine in u, d ddq / du = M^-1 B."""
     n = robot.n
     k = len(q)
     A = np.zeros((k, 2 * n, 2 * n))
     B = np.zeros((k, 2 * n, n - 1))
     A[:, :n, n:] = np.eye(n)
-    ex, eu = 1e-6, 1e-4
+    ex = 1e-6
     for i in range(k):
         for j in range(n):
             d = np.zeros(n)
@@ -174,9 +176,5 @@ def _linearization(
                            - robot.forward_dynamics(q[i] - d, dq[i], u[i])) / (2 * ex)
             A[i, n:, n + j] = (robot.forward_dynamics(q[i], dq[i] + d, u[i])
                                - robot.forward_dynamics(q[i], dq[i] - d, u[i])) / (2 * ex)
-        for j in range(n - 1):
-            d = np.zeros(n - 1)
-            d[j] = eu
-            B[i, n:, j] = (robot.forward_dynamics(q[i], dq[i], u[i] + d)
-                           - robot.forward_dynamics(q[i], dq[i], u[i] - d)) / (2 * eu)
+    B[:, n:, :] = np.linalg.solve(robot.mass_matrix(q), np.broadcast_to(robot.B, (k, n, n - 1)))
     return A, B

@@ -1,21 +1,17 @@
-"""The walk in MuJoCo (issue 15) against real time, the own-model walk and the pre-change loop, same run.
+"""The walk in MuJoCo (issue 15) against real time and the own-model walk, same run.
 
 All walk one step of the shipped plan (its first single support and double support), with the double-support plan
 warm-started from an untimed walk (``warm_starts=``). Rows: simulated seconds per wall-clock second
 of the whole walk, of its single-support control samples and of its double-support ones (the
 double-support plan, SLSQP at the touchdown, left out: ``MujocoWalkResult.timing``), each against
-the own-model walk's and against the loop as it was before its speed work
-(tests/_mujoco_walk_reference.py, a frozen copy of the loop: it calls the live controllers, so a
-controller's speed-up shows in both); the cold walk (its plan not warm-started). Each
-walk is run three times, alternating, and the fastest run kept. BLAS pinned to one thread.
+the own-model walk's; the cold walk (its plan not warm-started). Each walk is run three times,
+alternating, and the fastest run kept. BLAS pinned to one thread.
 Run: ``python -m benchmarks mujoco``.
 """
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 
 def run() -> list[dict]:
@@ -27,9 +23,6 @@ def run() -> list[dict]:
     from semiquad.engine import walk_mujoco
     from semiquad.walk import design_walk, simulate_walk
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-    from _mujoco_walk_reference import walk_mujoco_reference
-
     with single_threaded_blas():
         plan = design_walk()
         cold = walk_mujoco(plan, 1)  # its double-support plan cold, as a walk's first step of each kind
@@ -37,21 +30,19 @@ def run() -> list[dict]:
         walk_mujoco(plan, 1, warm_starts=warm_mj)
         warm_own: dict = {}
         simulate_walk(plan, 1, warm_starts=warm_own)
-        new, old, own = [], [], []
+        new, own = [], []
         for _ in range(3):
             new.append(walk_mujoco(plan, 1, warm_starts=dict(warm_mj)))
-            old.append(walk_mujoco_reference(plan, 1, warm_starts=dict(warm_mj)))
             t0 = time.perf_counter()
             r = simulate_walk(plan, 1, warm_starts=dict(warm_own))
             own.append(float(r.t[-1]) / (time.perf_counter() - t0))
     r = max(new, key=lambda x: x.real_time_factor)
-    b = max(old, key=lambda x: x.real_time_factor)
     rtf_own = max(own)
 
     def best(runs, phase):
         return max(x.phase_real_time_factor(phase) for x in runs)
 
-    ss, ds, ss_b, ds_b = best(new, "single"), best(new, "double"), best(old, "single"), best(old, "double")
+    ss, ds = best(new, "single"), best(new, "double")
     own_row = {"baseline": "own-model walk (1 step, warm-started)", "baseline_value": rtf_own}
     return [
         {"name": "MuJoCo walk, 1 kHz, simulated s per wall s (double-support plan warm-started)",
@@ -59,13 +50,6 @@ def run() -> list[dict]:
         {"name": "  its single-support samples", "value": ss, "unit": "x real time", **own_row, "ratio": ss / rtf_own},
         {"name": "  its double-support samples (plan excluded)", "value": ds, "unit": "x real time", **own_row,
          "ratio": ds / rtf_own},
-        {"name": "MuJoCo walk, the whole walk, speed-up over the pre-change loop", "value": r.real_time_factor,
-         "unit": "x real time", "baseline": "pre-change loop", "baseline_value": b.real_time_factor,
-         "ratio": r.real_time_factor / b.real_time_factor},
-        {"name": "  single support, speed-up over the pre-change loop", "value": ss, "unit": "x real time",
-         "baseline": "pre-change loop", "baseline_value": ss_b, "ratio": ss / ss_b},
-        {"name": "  double support, speed-up over the pre-change loop", "value": ds, "unit": "x real time",
-         "baseline": "pre-change loop", "baseline_value": ds_b, "ratio": ds / ds_b},
         {"name": "  double-support plan at the touchdown (SLSQP, warm-started)",
          "value": r.timing["double_support_planning_wall"], "unit": "s", "baseline": "the cold plan",
          "baseline_value": cold.timing["double_support_planning_wall"],

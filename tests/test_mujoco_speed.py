@@ -1,19 +1,17 @@
-"""The MuJoCo walk loop's speed work leaves its results as they were (issue 15): the contact forces
-from MuJoCo's arrays equal ``mj_contactForce`` per contact, and whole walks equal the frozen
-pre-change loop (tests/_mujoco_walk_reference.py) run in the same process."""
+"""The MuJoCo walk loop's fast paths equal the plain ones (issue 15): the contact forces from MuJoCo's
+arrays equal ``mj_contactForce`` per contact and per foot, and the plain-float stance coordinates equal
+numpy's bit for bit. (The whole loop was checked bit for bit against a frozen copy of the loop before
+its speed work when that work landed, commit 35757b4; the loop has changed on purpose since: the
+lead-in tracker and the slide check.)"""
 
 from __future__ import annotations
-
-import threading
 
 import numpy as np
 import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from _mujoco_walk_reference import ReferencePlant, walk_mujoco_reference  # noqa: E402
-
-from semiquad.engine import MujocoPlant, Push, walk_mujoco  # noqa: E402
+from semiquad.engine import MujocoPlant  # noqa: E402
 from semiquad.engine.mujoco_walk import start_state  # noqa: E402
 from semiquad.walk import design_walk  # noqa: E402
 
@@ -42,20 +40,17 @@ def test_contact_forces_equal_mj_contact_force(plan, semiquad_robot):
     xf = float(probe.feet()[1, 0])
     for tiles in (None, [(-1.0, xf, 0.0), (xf, 1.0, 0.0)]):
         plant = MujocoPlant(semiquad_robot.params, terrain=tiles)
-        ref = ReferencePlant(semiquad_robot.params, terrain=tiles)
-        for p in (plant, ref):
-            p.reset(X, np.zeros(7))
+        plant.reset(X, np.zeros(7))
         loaded = most = 0
         for k in range(200):
             u = np.zeros(4) if k < 100 else np.array([3.0, -2.0, 1.0, -4.0])
-            for p in (plant, ref):
-                p.advance(u, 1e-3, 20.0 if 100 <= k < 110 else 0.0)
+            plant.advance(u, 1e-3, 20.0 if 100 <= k < 110 else 0.0)
             per = plant.contact_forces()
             assert per.shape == (plant.data.ncon, 3)
             for i in range(plant.data.ncon):
                 np.testing.assert_allclose(per[i], _contact_force_world(plant, i), rtol=0, atol=1e-12)
             Fh, Ff = plant.foot_forces()
-            Rh, Rf = ref.foot_forces()
+            Rh, Rf = _foot_forces_per_contact(plant)
             np.testing.assert_allclose(np.concatenate([Fh, Ff]), np.concatenate([Rh, Rf]), rtol=0, atol=1e-12)
             loaded += (Rh[1] > 1.0) and (Rf[1] > 1.0)
             most = max(most, plant.data.ncon)
@@ -63,47 +58,17 @@ def test_contact_forces_equal_mj_contact_force(plan, semiquad_robot):
         assert most == (2 if tiles is None else 3)
 
 
-class _StopAfter(threading.Event):
-    def __init__(self, n: int):
-        super().__init__()
-        self.n = n
-
-    def is_set(self) -> bool:
-        self.n -= 1
-        return self.n < 0
-
-
-def _assert_same_walk(a, b, tol: float = 0.0) -> None:
-    """The same walk; tol 0: bit for bit (the optimised loop does the same float operations)."""
-    assert (a.status, a.reason, a.touchdowns, a.sim_time) == (b.status, b.reason, b.touchdowns, b.sim_time)
-    assert np.array_equal(a.t, b.t) and np.array_equal(a.phase, b.phase)
-    for name in ("X", "u", "F_hind", "F_front"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=tol, err_msg=name)
-    assert len(a.steps) == len(b.steps)
-    for s, r in zip(a.steps, b.steps):
-        np.testing.assert_allclose(np.hstack([v for v in s[2:] if not isinstance(v, str)]),
-                                   np.hstack([v for v in r[2:] if not isinstance(v, str)]), rtol=0, atol=tol)
-
-
-def test_the_nominal_walk_is_the_reference_loops(plan):
-    """Two steps of the shipped walk (a hind- and a front-stance single support, touchdowns,
-    double-support plans and control) at every 1 ms sample: the same status, reason, phases, step
-    records and time series as the pre-change loop, bit for bit (without the lead-in tracker, which
-    the pre-change loop did not have)."""
-    warm = dict(plan.ds_warm_starts)
-    a = walk_mujoco(plan, 2, record_dt=1e-3, warm_starts=dict(warm), lead_in=0.0)
-    b = walk_mujoco_reference(plan, 2, record_dt=1e-3, warm_starts=dict(warm))
-    assert a.status == "ok" and len(a.steps) == 2 and a.steps[1].stance == "front"
-    _assert_same_walk(a, b)
-
-
-def test_noise_delay_and_a_push_are_the_reference_loops(plan):
-    """Sensor noise (seeded), the one-sample delay and a push: the first 1.0 s as the pre-change loop."""
-    kw = dict(noise=1e-3, delay=True, seed=3, push=Push(0.2, 0.3), record_dt=2e-3)
-    a = walk_mujoco(plan, 1, cancel=_StopAfter(9), lead_in=0.0, **kw)
-    b = walk_mujoco_reference(plan, 1, cancel=_StopAfter(9), **kw)
-    assert a.status == "cancelled" and a.sim_time == pytest.approx(1.0, abs=2e-3)
-    _assert_same_walk(a, b)
+def _foot_forces_per_contact(plant: MujocoPlant) -> tuple[np.ndarray, np.ndarray]:
+    """Each foot's reaction (x, y) summed over its contacts from ``mj_contactForce`` (the plain path)."""
+    feet = (plant.model.geom("hind_foot").id, plant.model.geom("front_foot").id)
+    out = [np.zeros(2), np.zeros(2)]
+    for i in range(plant.data.ncon):
+        c = plant.data.contact[i]
+        for k, g in enumerate(feet):
+            if g in (c.geom1, c.geom2):
+                w = _contact_force_world(plant, i)
+                out[k] += w[[0, 2]]
+    return out[0], out[1]
 
 
 def test_stance_floats_are_the_numpy_coordinates_bit_for_bit():

@@ -74,8 +74,7 @@ def _foot_forces_per_contact(plant: MujocoPlant) -> tuple[np.ndarray, np.ndarray
 def test_stance_floats_are_the_numpy_coordinates_bit_for_bit():
     """The loop's plain-float stance coordinates (eq. 29, renumbered for the front stance, q_1 on the
     orbit's branch) equal stance_coordinates + on_branch exactly, for both stances and any turn."""
-    from semiquad.engine.mujoco_walk import stance_floats
-    from semiquad.walk.stance import on_branch, stance_coordinates
+    from semiquad.walk.stance import on_branch, stance_coordinates, stance_floats
 
     rng = np.random.default_rng(5)
     for _ in range(3000):

@@ -56,7 +56,7 @@ from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
 from semiquad.walk.plan import WalkPlan
-from semiquad.walk.stance import Stance, joint_torques
+from semiquad.walk.stance import joint_torques, stance_floats
 
 log = logging.getLogger(__name__)
 
@@ -76,21 +76,6 @@ class Push:
 
     t: float
     impulse: float
-
-
-def stance_floats(X: list[float], dX: list[float], stance: Stance, theta0: float) -> tuple[list[float], list[float]]:
-    """:func:`semiquad.walk.stance.stance_coordinates` of one state X, dX (7,) then
-    :func:`~semiquad.walk.stance.on_branch` (q_1 moved by turns next to ``theta0``): pinned q, dq (5,)
-    [rad, rad/s] in plain floats, the same arithmetic as numpy's bit for bit (a controller's hot path)."""
-    pi = math.pi
-    q = [X[2] + X[3] + X[4], X[3] - pi, X[4] - pi, X[5] - pi, X[6] - pi]  # eq. (29)
-    dq = [dX[2] + dX[3] + dX[4], dX[3], dX[4], dX[5], dX[6]]
-    if stance == "front":  # semiquad.model.symmetry.reversed_coordinates; its velocity drops the pi
-        q = [q[0] - (q[1] + q[2] + q[3] + q[4]) + pi, -q[4], -q[3], -q[2], -q[1]]
-        dq = [dq[0] - (dq[1] + dq[2] + dq[3] + dq[4]) + pi - pi, -dq[4], -dq[3], -dq[2], -dq[1]]
-    d = q[0] - theta0
-    q[0] = theta0 + float(np.arctan2(math.sin(d), math.cos(d)))  # numpy's angle(exp(i d)): its arctan2
-    return q, dq
 
 
 class _Stop(Exception):

@@ -100,7 +100,7 @@ class WalkPanel:
         with tab:
             gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
                              "supports; 0.1-0.6 s of computing per step) or in MuJoCo (compliant contacts, "
-                             "control from measurements; about 1.8x real time). Play it in the Play tab "
+                             "control from measurements; about 19x real time). Play it in the Play tab "
                              "(Show: walk).")
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0,
@@ -111,6 +111,11 @@ class WalkPanel:
             self.noise = gui.add_slider("MuJoCo: sensor noise std [rad]", min=0.0, max=0.005, step=0.0005,
                                         initial_value=0.0)
             self.delay = gui.add_checkbox("MuJoCo: one-sample delay", False)
+            self.landing = gui.add_slider("landing aim below the ground [mm]", min=0.0, max=5.0, step=0.5,
+                                          initial_value=0.0,
+                                          hint="each step's last segment aims its swing foot this far down, so "
+                                               "that it lands before its grazing turning point (semiquad.walk."
+                                               "landing); 0: the gait's own touchdown")
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
@@ -144,14 +149,15 @@ class WalkPanel:
         robot = self.studio.robot
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
         cached = self._plan
-        key = (good.design, kind)
+        depth = 1e-3 * float(self.landing.value)
+        key = (good.design, kind, depth)
 
         def job(progress, cancel):
             if cached is not None and cached[0] == key:
                 plan = cached[1]
             else:
                 progress(0.02, f"designing the {self.controller.value} controller")
-                plan = self.design(robot, good.gait, controller=kind)
+                plan = self.design(robot, good.gait, controller=kind, landing_depth=depth)
                 self._plan = (key, plan)
             if cancel.is_set():
                 return None

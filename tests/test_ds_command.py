@@ -33,7 +33,8 @@ def _close(a, b, rel):
 
 @pytest.fixture(scope="module")
 def walk_states():
-    """The first double support of the shipped MuJoCo walk: its controller and (t, X, dX) samples."""
+    """The first double support of the shipped MuJoCo walk without the lead-in tracker (its first
+    0.4 s reach the QP and the torque-limited branches): its controller and (t, X, dX) samples."""
     pytest.importorskip("mujoco")
     from semiquad.engine import walk_mujoco
 
@@ -49,7 +50,7 @@ def walk_states():
 
     DoubleSupportController.command = recording  # type: ignore[method-assign]
     try:
-        r = walk_mujoco(plan, 1)
+        r = walk_mujoco(plan, 1, lead_in=0.0)
     finally:
         DoubleSupportController.command = original  # type: ignore[method-assign]
     assert seen, r.status

@@ -412,3 +412,19 @@ def test_the_optimise_tab_offers_every_criterion_of_the_library(fresh):
     from semiquad.synthesis.step_problem import CRITERIA
 
     assert tuple(fresh.optimize_panel.weights) == CRITERIA and "com_margin" in CRITERIA
+
+
+def test_the_landing_aim_reaches_the_walks_plan(fresh, monkeypatch):
+    """The Walk tab's landing aim [mm] designs the plan with that depth [m] (a new plan when it
+    changes), for either engine."""
+    wp = fresh.walk_panel
+    seen = []
+    monkeypatch.setattr(wp, "simulate", lambda plan, steps, **kw: (seen.append(plan.landing_depth), _fake_walk())[1])
+    try:
+        for mm in (0.0, 2.0):
+            wp.landing.value = mm
+            assert wp.start_walk()
+            assert wp.task.wait(TIMEOUT)
+    finally:
+        wp.landing.value = 0.0
+    assert seen == [0.0, 0.002]

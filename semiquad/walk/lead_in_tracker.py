@@ -168,13 +168,13 @@ def _linearization(
     B = np.zeros((k, 2 * n, n - 1))
     A[:, :n, n:] = np.eye(n)
     ex = 1e-6
-    for i in range(k):
-        for j in range(n):
-            d = np.zeros(n)
-            d[j] = ex
-            A[i, n:, j] = (robot.forward_dynamics(q[i] + d, dq[i], u[i])
-                           - robot.forward_dynamics(q[i] - d, dq[i], u[i])) / (2 * ex)
-            A[i, n:, n + j] = (robot.forward_dynamics(q[i], dq[i] + d, u[i])
-                               - robot.forward_dynamics(q[i], dq[i] - d, u[i])) / (2 * ex)
+    E = ex * np.eye(n)
+    # all 4n perturbed states of all k samples in one batched evaluation (numpy's, vectorized)
+    Qs = np.concatenate([q[:, None] + E, q[:, None] - E, np.repeat(q[:, None], 2 * n, axis=1)], axis=1)
+    dQs = np.concatenate([np.repeat(dq[:, None], 2 * n, axis=1), dq[:, None] + E, dq[:, None] - E], axis=1)
+    Us = np.repeat(u[:, None], 4 * n, axis=1)
+    f = robot.forward_dynamics(Qs, dQs, Us)  # (k, 4n, n)
+    A[:, n:, :n] = np.swapaxes(f[:, :n] - f[:, n:2 * n], 1, 2) / (2 * ex)
+    A[:, n:, n:] = np.swapaxes(f[:, 2 * n:3 * n] - f[:, 3 * n:], 1, 2) / (2 * ex)
     B[:, n:, :] = np.linalg.solve(robot.mass_matrix(q), np.broadcast_to(robot.B, (k, n, n - 1)))
     return A, B

@@ -133,7 +133,8 @@ class _Walker:
         try:
             goal = holdable_start(p.cycle, nxt, feet)
             fr = plan_feasible_reconfiguration(
-                m, meas.X, goal, duration=p.ds_duration, mu=p.mu, warm_start=self.warm.get(nxt)
+                m, meas.X, goal, duration=p.ds_duration, mu=p.mu, clearance=p.ds_clearance,
+                warm_start=self.warm.get(nxt)
             )
             self.warm[nxt] = fr.coefficients
             ds_plan = fr.plan

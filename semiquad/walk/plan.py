@@ -30,6 +30,10 @@ from semiquad.walk.landing import LandingAim, landing_aim
 from semiquad.walk.stance import Stance
 
 LANDING_DEPTH = 0.0  # [m]: the default landing aim of design_walk (semiquad.walk.landing)
+# [m]: the double-support plans keep every joint this far up. Measured in MuJoCo (docs/mujoco.md):
+# 15 mm carries noise 1e-3 rad past the first double support but slips at noise 1e-4 in step 6;
+# 20 mm is not reachable after a hind step (17.8 mm)
+DS_CLEARANCE = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +46,9 @@ class WalkPlan:
         riccati_methods: per segment, how its gain was solved ('hybrid' for the hybrid design).
         hybrid: the hybrid design of the whole cycle (``controller='hybrid'``), else None.
         ds_duration: planned double-support duration [s]; ds_settle: its settling time [s];
-            ds_margin: the force margin its controller keeps [N]; held_liftoff: the swing foot stays
+            ds_margin: the force margin its controller keeps [N]; ds_clearance: how far above the
+            ground its plan keeps every joint [m] (:func:`semiquad.walk.feasible_reference.
+            plan_feasible_reconfiguration`); held_liftoff: the swing foot stays
             held until its normal force would turn negative; impact_model: 'rigid' or 'stop'.
         landing_depth: how far below the ground each step's last segment aims its swing foot [m]
             (:mod:`semiquad.walk.landing`; 0: the gait's own grazing touchdown).
@@ -58,6 +64,7 @@ class WalkPlan:
     ds_duration: float = 4.5
     ds_settle: float = 0.4
     ds_margin: float = 0.05
+    ds_clearance: float = DS_CLEARANCE
     held_liftoff: bool = True
     impact_model: ImpactModel = "rigid"
     landing_depth: float = 0.0

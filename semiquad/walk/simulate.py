@@ -194,7 +194,8 @@ def walk_from(
             goal_nom = plan.cycle.start_pose(nxt, feet)
             goal = holdable_start(plan.cycle, nxt, feet)
             fr = plan_feasible_reconfiguration(
-                m, X, goal, duration=plan.ds_duration, mu=plan.mu, warm_start=warm.get(nxt)
+                m, X, goal, duration=plan.ds_duration, mu=plan.mu, clearance=plan.ds_clearance,
+                warm_start=warm.get(nxt)
             )
             warm[nxt] = fr.coefficients
             ds_plan = fr.plan

@@ -62,3 +62,20 @@ def test_double_support_reports_a_joint_in_the_ground(plan):
     assert run.status.startswith("a joint hit the ground: P1"), run.status
     assert m.joint_positions(run.X[-1])[1, 1] < -GROUND_TOLERANCE
     assert m.joint_positions(run.X[:-1])[:, 1:5, 1].min() >= -GROUND_TOLERANCE
+
+
+def test_the_plans_clearance_is_the_plan_setting(plan, walk):
+    """``WalkPlan.ds_clearance`` reaches the double-support plans: asked for 12 mm the knees and hips
+    stay >= 8 mm up in both kinds of double support (measured 8.9 mm on the own model: the plan is
+    accepted at 90 % at its samples, the tracked motion dips a little lower); with the default 5 mm
+    the lowest is under 6 mm (measured 4.9 mm: the lead-in folds the hind shin)."""
+    import dataclasses
+
+    def lowest_in_ds(w):
+        ds = w.phase == "DS"
+        return float(w.points[ds][:, 1:-1, 1].min())
+
+    high = simulate_walk(dataclasses.replace(plan, ds_clearance=0.012), 2, sample_dt=0.02)
+    assert high.status == "ok"
+    assert lowest_in_ds(high) >= 0.008
+    assert lowest_in_ds(walk) < 0.006

@@ -48,3 +48,13 @@ def test_mujoco_walk_command_takes_the_lead_in_and_the_landing_aim(tmp_path, cap
     assert rep["status"] == "ok" and rep["landing_depth"] == 0.002 and rep["settings"]["lead_in"] == 0.1
     assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--lead-in", "0"]) == 1
     assert "status: fell" in capsys.readouterr().out
+
+
+def test_robustness_command_takes_the_landing_aim(tmp_path, capsys):
+    """`semiquad robustness --landing-depth`: the study's walks use the aim, and its settings say so."""
+    out = tmp_path / "rob.json"
+    assert main(["robustness", "--samples", "1", "--steps", "1", "--size", "0.005", "--workers", "0",
+                 "--landing-depth", "0.002", "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["settings"]["landing_depth"] == 0.002 and rep["samples"] == 1
+    assert "size +-0.5 % (lengths +-0.1 %)" in capsys.readouterr().out

@@ -88,15 +88,18 @@ def terrain_tiles(
 _PLAN: dict[str, Any] = {}
 
 
-def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool) -> dict[str, Any]:
-    """Walk one sample in this process (the walk designed once per process); a JSON-ready row."""
+def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
+               landing_depth: float = 0.0) -> dict[str, Any]:
+    """Walk one sample in this process (the walk designed once per process and landing aim,
+    :func:`semiquad.walk.design_walk`); a JSON-ready row."""
     from semiquad.blas import single_threaded_blas
     from semiquad.walk.plan import design_walk
 
     with single_threaded_blas():
-        if "plan" not in _PLAN:
-            _PLAN["plan"] = design_walk()
-        plan = _PLAN["plan"]
+        key = f"plan {float(landing_depth)!r}"
+        if key not in _PLAN:
+            _PLAN[key] = design_walk(landing_depth=float(landing_depth))
+        plan = _PLAN[key]
         params = perturbed_params(plan.robot.params, s)
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
                         push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0)
@@ -120,6 +123,7 @@ def robustness(
     rate: float = 1000.0,
     noise: float = 0.0,
     delay: bool = False,
+    landing_depth: float = 0.0,
     executor: Any = None,
     workers: int | None = None,
     progress: Progress | None = None,
@@ -128,8 +132,9 @@ def robustness(
     """The study (module docstring): success rate (walked all ``steps`` with status 'ok'), step-length
     errors [m], torques [N m], the five worst samples with their parameters, and the rows.
 
-    ``progress(fraction, message)`` as samples finish; ``cancel`` stops submitting and returns what
-    finished (``complete`` False).
+    ``landing_depth`` [m]: the walk's landing aim (:mod:`semiquad.walk.landing`; 0: the gait's
+    touchdown). ``progress(fraction, message)`` as samples finish; ``cancel`` stops submitting and
+    returns what finished (``complete`` False).
 
     Raises:
         EngineError: n < 1 or an executor without ``submit``.
@@ -137,7 +142,7 @@ def robustness(
     if int(n) != n or n < 1:
         raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
     samples = draw_samples(int(n), size=size, push=push, terrain=terrain, seed=seed)
-    args = (steps, rate, noise, delay)
+    args = (steps, rate, noise, delay, float(landing_depth))
     rows: list[dict[str, Any]] = []
 
     def keep(i: int, row: dict[str, Any]) -> None:
@@ -147,7 +152,7 @@ def robustness(
     complete = run_tasks(run_sample, [(s, *args) for s in samples], keep, executor=executor, workers=workers,
                          cancel=cancel, error=EngineError)
     settings = dict(n=n, steps=steps, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise,
-                    delay=delay)
+                    delay=delay, landing_depth=float(landing_depth))
     return summarize(rows, steps=steps, settings=settings, complete=complete)
 
 

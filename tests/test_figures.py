@@ -42,3 +42,24 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["figures", str(tmp_path), "--gait", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("semiquad: error:") and "not valid JSON" in err and "Traceback" not in err
+
+
+def test_robustness_figure_from_the_studys_reports(tmp_path, capsys):
+    """Two real (one-robot) studies at two sizes drawn as success vs size; a file that is not a report
+    is refused before the thesis figures are rendered, in one line."""
+    pytest.importorskip("mujoco")
+    import json
+
+    from semiquad.engine.robustness import robustness
+    from semiquad.figures.robustness_figure import robustness_figure
+
+    reports = [robustness(1, steps=1, size=s, executor="serial") for s in (0.005, 0.02)]
+    png = robustness_figure(reports, tmp_path / "r.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    svg = robustness_figure(reports, tmp_path / "r.svg").read_text()
+    assert "walked all steps" in svg and "reached the first touchdown" in svg
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"rows": []}))
+    assert main(["figures", str(tmp_path / "out"), "--robustness", str(bad)]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robustness report" in err[0] and not (tmp_path / "out").exists()

@@ -1,9 +1,15 @@
-"""``semiquad figures OUTDIR``: the thesis's Figures 7-9 and 13-15 as PNG and SVG."""
+"""``semiquad figures OUTDIR``: the thesis's Figures 7-9 and 13-15 as PNG and SVG; with
+``--robustness REPORT.json ...`` also the MuJoCo robustness study's success against the mismatch's
+size (``robustness.png``/``.svg``, from ``semiquad robustness --json`` reports, one per size)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 
+from semiquad.figures.robustness_figure import check_reports, robustness_figure
 from semiquad.figures.thesis_figures import render_figures
 
 
@@ -13,10 +19,24 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
     p.add_argument("outdir", help="output folder (created if needed)")
     p.add_argument("--gait", help="gait JSON (default: the shipped thesis gait)")
     p.add_argument("--robot", help="robot TOML (default: the one the gait file names)")
+    p.add_argument("--robustness", nargs="+", metavar="REPORT",
+                   help="also plot these `semiquad robustness --json` reports (one per size): success vs size")
 
     def cmd(args) -> int:
+        reports = []
+        for f in args.robustness or ():  # read first: a bad report is refused before minutes of rendering
+            try:
+                reports.append(json.loads(Path(f).read_text(encoding="utf-8")))
+            except (OSError, ValueError) as e:
+                print(f"semiquad figures: cannot read the robustness report {f}: {e}", file=sys.stderr)
+                return 2
+        if reports:
+            check_reports(reports)
         for path in render_figures(args.outdir, args.gait, args.robot):
             print(path)
+        if reports:
+            for suffix in ("png", "svg"):
+                print(robustness_figure(reports, Path(args.outdir) / f"robustness.{suffix}"))
         return 0
 
     p.set_defaults(func=cmd)

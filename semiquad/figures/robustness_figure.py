@@ -11,9 +11,32 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from semiquad.errors import SemiQuadError
+
+
+class FigureError(SemiQuadError, ValueError):
+    """The reports cannot be drawn (none given, or not robustness reports)."""
+
+
+def check_reports(reports: Sequence[Any]) -> None:
+    """Raise :class:`FigureError` unless ``reports`` are one or more robustness reports."""
+    if not reports:
+        raise FigureError("expected at least one robustness report (semiquad robustness --json), found none")
+    for i, r in enumerate(reports):
+        if not (isinstance(r, dict) and isinstance(r.get("settings"), dict) and "size" in r["settings"]
+                and "success_rate" in r and "first_touchdown_rate" in r):
+            found = sorted(r) if isinstance(r, dict) else type(r).__name__
+            raise FigureError(f"report {i}: expected a robustness report with settings.size, success_rate and "
+                              f"first_touchdown_rate, found {found}")
+
 
 def robustness_figure(reports: Sequence[dict[str, Any]], path: str | Path):
-    """Write the figure to ``path`` (PNG or SVG by suffix); returns the path."""
+    """Write the figure to ``path`` (PNG or SVG by suffix); returns the path.
+
+    Raises:
+        FigureError: no reports, or a report without the study's settings and rates.
+    """
+    check_reports(reports)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -215,3 +215,11 @@ def test_a_slip_is_sliding_not_the_rolling_of_the_foot_spheres(plan, semiquad_ro
     rolled = 0.002 * (b[1] - a[1])
     assert abs(moved) > 3e-3 and abs(moved - rolled) < 5e-4
     assert abs(seen["slide"][0]) < 1e-3 and res.steps[0].stance_slip < 3e-3
+
+
+def test_the_per_segment_controller_walks_in_mujoco_too():
+    """``design_walk(controller='segments')`` (each segment's own rocking-orbit gain, section 5.2) in the
+    same loop: 4 steps 'ok' within 1 mm of the gait's (measured: 20 steps, 0.54 mm)."""
+    res = walk_mujoco(design_walk(controller="segments"), 4)
+    assert res.status == "ok", res.reason
+    assert all(abs(s.step_length - s.nominal_step_length) < 1e-3 for s in res.steps)

@@ -120,11 +120,6 @@ class MujocoPlant:
         """True foot points [[x, y] hind, [x, y] front] (2, 2) [m]."""
         return self.data.site_xpos[self._foot_sites][:, [0, 2]].copy()
 
-    def feet_x(self) -> tuple[float, float]:
-        """The true foot points' x (hind, front) [m] (:meth:`feet`'s first column, plain floats)."""
-        sx = self.data.site_xpos
-        return float(sx[self._hind_site, 0]), float(sx[self._front_site, 0])
-
     def feet_rolling(self) -> tuple[float, float, float, float]:
         """Each foot's centre x and its body's rotation about +y, (x_hind, beta_hind, x_front, beta_front)
         [m, rad]: a foot sphere of radius r that rolls without sliding moves its centre by r dbeta, so

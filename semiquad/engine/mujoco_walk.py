@@ -88,7 +88,7 @@ class _Walker:
     """The phase machine of one MuJoCo walk (module docstring)."""
 
     def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
-                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float = 0.0):
+                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
         self.lead_in = float(lead_in)
         self.tracker: LeadInTracker | None = None
@@ -171,11 +171,8 @@ class _Walker:
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
         aim = p.landing(k)
-        if aim is not None:
-            d, dd = aim.offset(q[0], dq[0])
-            q[-1] -= d
-            dq[-1] -= dd
-        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, np.array(q), np.array(dq))  # compiled, one state
+        qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
+        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
         T = orb.period
         if (tau - T if tau > 0.75 * T else tau) >= 0.5 * T and self.j < len(self.segs) - 1:  # Orbit.signed_phase

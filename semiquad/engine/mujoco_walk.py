@@ -174,8 +174,7 @@ class _Walker:
         qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
-        T = orb.period
-        if (tau - T if tau > 0.75 * T else tau) >= 0.5 * T and self.j < len(self.segs) - 1:  # Orbit.signed_phase
+        if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1
             self.switches.append(t)
             return self.torque(t, meas)

@@ -210,6 +210,11 @@ class Orbit:
         tau = np.asarray(tau, dtype=float)
         return np.where(tau > 0.75 * self.period, tau - self.period, tau)
 
+    def signed_phase_one(self, tau: float) -> float:
+        """:meth:`signed_phase` of one phase in Python floats (a controller's hot path)."""
+        T = self.period
+        return tau - T if tau > 0.75 * T else tau
+
     def _project_one(self, theta: float, dtheta: float) -> tuple[float, float]:
         """:meth:`project` for one state in Python floats (the same steps; a controller's hot path)."""
         c, h, w = self.scale

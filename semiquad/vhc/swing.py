@@ -121,14 +121,15 @@ def half_swing(
             theta_end, end = td, "touchdown"
     if abs(theta_end - theta0) < 1e-12:
         raise ReducedDynamicsError(f"no motion from theta0 = {theta0:.6f} rad")
-    # time by quadrature in phi (see _theta_of_phi)
+    # time by quadrature in phi: theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi], whose
+    # dtheta/dphi vanishes at both ends and cancels the 1/sqrt(Y) singularities of a swing from or to rest
     span = theta_end - theta0
     floor = _rest_floor(pint, theta0, theta_end, Y0, end)
     # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval (a
     # composite rule, so that a switch just short of a turning point, where Y nearly vanishes at the
     # end, is still resolved)
     q = _phi_quadrature(samples)
-    th = theta0 + span * q.one_minus_cos / 2  # _theta_of_phi at the samples
+    th = theta0 + span * q.one_minus_cos / 2  # theta(phi) at the samples
     pieces = q.half * np.sum(q.weights * _dt_dphi(pint, theta0, span, q, Y0, floor), axis=-1)
     t = np.concatenate([[0.0], np.cumsum(pieces)])
     duration = float(t[-1])
@@ -175,16 +176,10 @@ def _phi_quadrature(samples: int) -> _PhiQuadrature:
     return out
 
 
-def _theta_of_phi(theta0, span, phi):
-    """theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi]: dtheta/dphi vanishes at both ends,
-    which cancels the 1/sqrt(Y) singularities of a swing that starts or ends at rest."""
-    return theta0 + span * (1 - np.cos(phi)) / 2
-
-
 def _dt_dphi(pint, theta0, span, q: _PhiQuadrature, Y0, Y_floor):
     """dt/dphi = |dtheta/dphi| / sqrt(Y(theta(phi))) at the quadrature's nodes, with Y kept above
     ``Y_floor(theta)``: near a rest end Y is tiny and the splines' O(step^4) error could make it negative."""
-    th = theta0 + span * q.node_one_minus_cos / 2  # _theta_of_phi
+    th = theta0 + span * q.node_one_minus_cos / 2  # theta(phi)
     dth_dphi = span * q.node_sin / 2
     Y = np.maximum(pint.Y(th, Y0), Y_floor(th))
     with np.errstate(invalid="ignore", divide="ignore"):

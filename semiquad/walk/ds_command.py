@@ -24,7 +24,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.walk.ds_command_c import CFG, QP, S
-from semiquad.walk.ds_kernel import DSKernel
+from semiquad.walk.ds_kernel import DSKernel, qp_data
 from semiquad.walk.force_distribution import DoubleSupportCommand, cone_qp
 from semiquad.walk.reconfiguration import ReconfigurationPlan
 
@@ -61,13 +61,7 @@ class CompiledCommand:
         self._cfg = controller_constants(kern, plan, kp, kd, mu, margin, tau_max)
         self._cfg_ptr = ctypes.c_void_p(self._cfg.ctypes.data)
         self._terms, self._params, self._nterms = kern.terms, kern.params, kern.nterms
-        self._cmd = kern.lib.sq_ds_command
-        self._cmd.restype = ctypes.c_int
-        self._qp = kern.lib.sq_ds_command_qp
-        self._qp.restype = ctypes.c_int
-        self._ref = kern.lib.sq_ds_reference
-        self._ref.restype = None
-        self._ref.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
+        self._cmd, self._qp, self._ref = kern.command, kern.command_qp, kern.reference
         self._local = threading.local()
 
     def _scratch(self) -> tuple[NDArray[np.float64], ctypes.c_void_p]:
@@ -89,10 +83,7 @@ class CompiledCommand:
         while st == 1 or st == 2:  # the QP: the cone rows (1), or with the torque rows (2)
             if st == 2:
                 rows = 12
-            q = s[_QP:_QP + QP["D"] + rows]
-            c, d = QP["C"], QP["D"]
-            x = cone_qp(q[:16].reshape(4, 4).copy(), q[16:20].copy(), q[c:c + 4 * rows].reshape(rows, 4).copy(),
-                        q[d:d + rows].copy())
+            x = cone_qp(*qp_data(s[_QP:_QP + QP["D"] + rows], rows))
             s[_A:_A + 4] = x
             st = self._qp(self._cfg_ptr, ptr, rows)
         if st < 0:

@@ -49,29 +49,36 @@ class DSKernel:
     def __init__(self, model: FloatingModel, lib_model: CompiledModel, path):
         self._model_lib = ctypes.CDLL(str(lib_model.path))  # the model's symbols, by their C names
         self.lib = ctypes.CDLL(str(path))  # the kernel's library (its command: semiquad.walk.ds_command)
-        self._lib = self.lib
-        self.terms = self._terms = ctypes.cast(self._model_lib.sq_step_terms, ctypes.c_void_p)
+        self.terms = ctypes.cast(self._model_lib.sq_step_terms, ctypes.c_void_p)
         self._solve = ctypes.cast(self._model_lib.sq_contact_solve, ctypes.c_void_p)
         lay = lib_model.layout
         self.offsets = tuple(int(lay[k][0]) for k in ("M", "h", "J", "Jd"))  # in the step_terms buffer
         self._offsets = [ctypes.c_int(o) for o in self.offsets]
-        self.nterms = self._nterms = lib_model.size  # the step_terms buffer's length
+        self.nterms = lib_model.size  # the step_terms buffer's length
         self._p = np.ascontiguousarray(model.params.vector(), dtype=np.float64)
-        self.params = self._ptr = CompiledModel.pointer(self._p)  # the model's parameters (c_void_p)
-        self._dist = self._lib.sq_ds_distribute
+        self.params = CompiledModel.pointer(self._p)  # the model's parameters (c_void_p)
+        self._dist = self.lib.sq_ds_distribute
         self._dist.restype = ctypes.c_int
-        self._finish = self._lib.sq_ds_finish
+        self._finish = self.lib.sq_ds_finish
         self._finish.restype = None
-        self._rk4 = self._lib.sq_ds_rk4
-        self._margins = self._lib.sq_ds_margins
-        self._limited = self._lib.sq_ds_limited
+        self._rk4 = self.lib.sq_ds_rk4
+        self._margins = self.lib.sq_ds_margins
+        self._limited = self.lib.sq_ds_limited
         self._rk4.restype = ctypes.c_int
+        # the compiled command's entry points (semiquad.walk.ds_command), typed once for every controller
+        self.command = self.lib.sq_ds_command
+        self.command.restype = ctypes.c_int
+        self.command_qp = self.lib.sq_ds_command_qp
+        self.command_qp.restype = ctypes.c_int
+        self.reference = self.lib.sq_ds_reference
+        self.reference.restype = None
+        self.reference.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
         self._local = threading.local()
 
     def _buffers(self):
         b = getattr(self._local, "b", None)
         if b is None:
-            names = {"X": 7, "dX": 7, "ddXc": 7, "t": self._nterms, "w": W_SIZE, "qp": QP_SIZE, "out": 17,
+            names = {"X": 7, "dX": 7, "ddXc": 7, "t": self.nterms, "w": W_SIZE, "qp": QP_SIZE, "out": 17,
                      "a": 3, "tau": 4, "x": 14, "u": 4, "xout": 14, "sol0": 11}
             arrays = {k: np.zeros(v) for k, v in names.items()}
             b = self._local.b = (arrays, {k: ctypes.c_void_p(a.ctypes.data) for k, a in arrays.items()})
@@ -83,7 +90,7 @@ class DSKernel:
         arr["X"][:] = X
         arr["dX"][:] = dX
         arr["ddXc"][:] = ddXc
-        st = self._dist(self._terms, ptr["X"], ptr["dX"], ptr["ddXc"], self._ptr, ctypes.c_double(mu),
+        st = self._dist(self.terms, ptr["X"], ptr["dX"], ptr["ddXc"], self.params, ctypes.c_double(mu),
                         ctypes.c_double(margin), *self._offsets, ptr["t"], ptr["w"], ptr["qp"], ptr["out"])
         if st == 0:
             return 0, arr["out"].copy(), None
@@ -105,7 +112,7 @@ class DSKernel:
     def margins(self, S: NDArray[np.float64], mu: float) -> NDArray[np.float64]:
         """Both feet's cone margins [N] of states S = [X, dX, ddXc] (n, 21), never relaxed: (n, 2)."""
         (_, ptr), S, m = self._buffers(), np.ascontiguousarray(S, dtype=np.float64), np.empty((len(S), 2))
-        if self._margins(self._terms, ctypes.c_int(len(S)), ctypes.c_void_p(S.ctypes.data), self._ptr,
+        if self._margins(self.terms, ctypes.c_int(len(S)), ctypes.c_void_p(S.ctypes.data), self.params,
                          ctypes.c_double(mu), *self._offsets, ptr["t"], ptr["w"], ptr["qp"], ptr["out"],
                          ctypes.c_void_p(m.ctypes.data)):
             raise np.linalg.LinAlgError("the double-support distribution met a singular factorization")
@@ -123,7 +130,7 @@ class DSKernel:
         arr, ptr = self._buffers()
         arr["x"][:] = x
         arr["u"][:] = u
-        if self._rk4(self._solve, ptr["x"], ptr["u"], self._ptr, ctypes.c_double(dt), ptr["xout"], ptr["sol0"]):
+        if self._rk4(self._solve, ptr["x"], ptr["u"], self.params, ctypes.c_double(dt), ptr["xout"], ptr["sol0"]):
             return None
         return arr["xout"].copy(), arr["sol0"].copy()
 

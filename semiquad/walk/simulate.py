@@ -108,7 +108,7 @@ def _single_supports(
         )
         trace.add(r.t, r.Xs, r.dXs, seg.label)
         margin = min(margin, r.stance_margin)
-        umax = max([umax] + [float(np.max(np.abs(ss.torque(a, b)))) for a, b in zip(r.Xs, r.dXs)])
+        umax = max(umax, r.max_torque)
         X, dX, t = r.X, r.dX, float(r.t[-1])
         if r.end not in ENDS_OK or (until == "switch" and r.end != "switch"):
             raise _Supported(f"step {n}, segment {seg.label}: {r.end}")

@@ -39,7 +39,8 @@ ENDS_OK = frozenset({"switch", "touchdown", "turning"})
 
 class SingleSupportRun(NamedTuple):
     """A finished segment: the end state X, dX (ndof,), samples t (k,), Xs, dXs (k, ndof), how it ended
-    ('switch', 'touchdown', 'turning', or what failed) and its least stance-force margin [N]."""
+    ('switch', 'touchdown', 'turning', or what failed), its least stance-force margin [N] and the
+    largest |u| the controller applied at the samples [N m]."""
 
     X: NDArray[np.float64]
     dX: NDArray[np.float64]
@@ -48,6 +49,7 @@ class SingleSupportRun(NamedTuple):
     dXs: NDArray[np.float64]
     end: str
     stance_margin: float
+    max_torque: float
 
 
 class _Event:
@@ -103,7 +105,7 @@ class SingleSupport:
         self._points_last: tuple[bytes, NDArray[np.float64]] = (b"", np.zeros((model.n + 1, 2)))
         self._theta0 = float(controller.orbit.theta0)
         self._half = 0.5 * float(controller.orbit.period)
-        self._three_quarters = 0.75 * float(controller.orbit.period)
+        self._orbit = controller.orbit
 
     def _points(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint points (n+1, 2) at the state x, kept for the next event at the same state."""
@@ -138,7 +140,7 @@ class SingleSupport:
         zero on the segment's end surface [s]."""
         q, dq = self.coords(x[: self.nd], x[self.nd :])
         tau = float(self._project(q[0], dq[0])[0])
-        return self._half - (tau - 2 * self._half if tau > self._three_quarters else tau)
+        return self._half - self._orbit.signed_phase_one(tau)
 
     def theta_margin(self, t: float, x: NDArray[np.float64]) -> float:
         th = self.coords(x[: self.nd], x[self.nd :])[0][0]
@@ -206,7 +208,8 @@ class SingleSupport:
             else:
                 end = "switch"
             return SingleSupportRun(
-                np.array(X0), np.array(dX0), np.array([t0]), x0[None, :nd], x0[None, nd:], end, np.inf
+                np.array(X0), np.array(dX0), np.array([t0]), x0[None, :nd], x0[None, nd:], end, np.inf,
+                float(np.max(np.abs(self.torque(x0[:nd], x0[nd:])))),
             )
         pieces, t_off, end = [], 0.0, "timeout"
         contacts: list[Literal["double", "hind", "front"]] = ["double", self.stance] if held else [self.stance]
@@ -226,13 +229,14 @@ class SingleSupport:
             u = np.array([self.torque(x[:nd], x[nd:]) for x in xs])
             F = self.m.solve(xs[:, :nd], xs[:, nd:], u, contact=contact)
             Fs = F.F_hind if self.stance == "hind" else F.F_front
-            pieces.append((ts, xs, float(np.min(cone_margin(Fs, self.mu)))))
+            pieces.append((ts, xs, float(np.min(cone_margin(Fs, self.mu))), float(np.max(np.abs(u)))))
             x0, t_off = sol.y[:, -1], T
             if end != "liftoff":
                 break
         ts = np.concatenate([p[0] for p in pieces])
         xs = np.concatenate([p[1] for p in pieces])
         margin = min(p[2] for p in pieces)
+        umax = max(p[3] for p in pieces)
         if margin < 0 and end in ENDS_OK:
             end = f"the stance foot left the friction cone (margin {margin:.3g} N)"
-        return SingleSupportRun(x0[:nd], x0[nd:], t0 + ts, xs[:, :nd], xs[:, nd:], end, margin)
+        return SingleSupportRun(x0[:nd], x0[nd:], t0 + ts, xs[:, :nd], xs[:, nd:], end, margin, umax)

@@ -175,16 +175,48 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 
 
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
-    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok', every step within 1 mm
-    of the gait's (measured 0.72 mm). Without the lead-in tracker (``lead_in=0``) the delay alone
-    makes the first double support fall: the closed-chain controller leaves the rotation about the
-    old stance foot open-loop while the landed foot carries almost nothing (docs/mujoco.md)."""
+    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'. Every step is within
+    1 mm of the gait's (measured 0.63-0.76 mm over 8 seeds), but one that follows a reach for the
+    ground (:class:`semiquad.walk.landing.MissedLanding`): within 2.5 mm (measured 1.1-1.9 mm; the
+    landed foot slides ~1 mm in the double support). Before the reach, a swing foot that turned just
+    above the ground three times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
+    Without the lead-in tracker (``lead_in=0``) the delay alone makes the first double support
+    fall: the closed-chain controller leaves the rotation about the old stance foot open-loop while
+    the landed foot carries almost nothing (docs/mujoco.md)."""
     res = walk_mujoco(plan, 20, noise=1e-4, delay=True)
     assert res.status == "ok", res.reason
-    for s in res.steps:
-        assert abs(s.step_length - s.nominal_step_length) < 1e-3, s
+    assert len(res.steps) == 20
+    for i, s in enumerate(res.steps):
+        bound = 2.5e-3 if i > 0 and res.steps[i - 1].reached else 1e-3
+        assert abs(s.step_length - s.nominal_step_length) < bound, s
+        assert s.reached == (s.missed_landings >= 2)
     bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
+
+
+def _landing_spot(plan, depth):
+    """Ground tiles with the first step's landing spot (+-30 mm) ``depth`` [m] low."""
+    X0, _ = start_state(plan, plan.robot.params)
+    x = float(plan.model.joint_positions(X0)[-1, 0] + plan.gait.step_lengths[0])
+    return [(-1.0, x - 0.03, 0.0), (x - 0.03, x + 0.03, -depth), (x + 0.03, 3.0, 0.0)]
+
+
+def test_a_foot_that_misses_a_low_landing_spot_reaches_down(plan, monkeypatch):
+    """The first step's landing spot 0.5 mm low: the swing foot turns above it twice, then reaches
+    down and lands (measured 0.54 mm short, at 0.012 m/s) and the walk goes on; with the reach
+    switched off it turns above it until the step's time is up: 'fell'."""
+    import semiquad.walk.landing as landing
+
+    terrain = _landing_spot(plan, 5e-4)
+    res = walk_mujoco(plan, 2, terrain=terrain)
+    assert res.status == "ok", res.reason
+    first = res.steps[0]
+    assert first.missed_landings == landing.REACH_AFTER and first.reached
+    assert abs(first.step_length - first.nominal_step_length) < 1e-3
+    assert not res.steps[1].reached
+    monkeypatch.setattr(landing, "REACH_AFTER", 10**6)
+    stuck = walk_mujoco(plan, 2, terrain=terrain)
+    assert stuck.status == "fell" and "no touchdown" in stuck.reason and stuck.touchdowns == 0
 
 
 def test_a_slip_is_sliding_not_the_rolling_of_the_foot_spheres(plan, semiquad_robot):

@@ -14,7 +14,8 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
   after it has been below :data:`F_OFF` (lift-off seen) in this step: the phase switches from the
   contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes
   the ground earlier (after a lift-off from a double support it leaves the ground slowly) is not a
-  touchdown.
+  touchdown. A foot that turns back just above the ground rocks back with the orbit and comes
+  again; at its second miss it reaches down (:class:`semiquad.walk.landing.MissedLanding`).
 * double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan of
   :func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` from the measured touchdown pose to
   :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
@@ -54,6 +55,7 @@ from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
+from semiquad.walk.landing import MissedLanding
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.stance import joint_torques, stance_floats
@@ -123,6 +125,7 @@ class _Walker:
         self.stats = dict(slip=0.0, fr=0.0, umax=0.0, sat=0, k=0)
         self.t_limit = t + 3.0 * p.nominal_single_support_time(self.gs)
         self.x_perp = np.zeros(2 * p.robot.n - 1)
+        self.miss: MissedLanding | None = None
 
     def start_double(self, t: float, meas: Measurement) -> None:
         p, m = self.plan, self.plan.model
@@ -172,8 +175,13 @@ class _Walker:
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
         aim = p.landing(k)
         qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
+        if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.landing.MissedLanding
+            self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
+            qa, dqa = self.miss.shift(t, q, dq, qa, dqa)
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
+        if self.miss is not None and self.miss.reach is not None:
+            u = np.asarray(u) + self.miss.reach.servo(x)
         if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1
             self.switches.append(t)
@@ -205,6 +213,8 @@ class _Walker:
             nominal_step_length=float(self.plan.gait.step_lengths[self.gs]),
             impact_speed=float(np.linalg.norm(v[self.wi])),
             x_perp_touchdown=float(np.max(np.abs(self.x_perp))), segment_switches=tuple(self.switches),
+            missed_landings=0 if self.miss is None else self.miss.misses,
+            reached=self.miss is not None and self.miss.reach is not None,
         )
         self.start_double(t, meas)
 

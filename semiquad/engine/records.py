@@ -25,7 +25,9 @@ class MujocoStep(NamedTuple):
     (after saturation) [N m]; saturated: share of control samples with a saturated torque;
     impact_speed: the swing foot's speed at touchdown [m/s]; x_perp_touchdown: |x_perp|_inf at
     touchdown for the last segment's orbit, from the measurement; segment_switches: the times of
-    the in-step constraint switches [s]. Build with keywords.
+    the in-step constraint switches [s]; missed_landings: how often the swing foot turned back above
+    the ground before it landed; reached: whether it then reached down
+    (:class:`semiquad.walk.landing.MissedLanding`). Build with keywords.
     """
 
     index: int  # type: ignore[assignment]  # shadows tuple.index: the step table's first column
@@ -42,6 +44,8 @@ class MujocoStep(NamedTuple):
     impact_speed: float
     x_perp_touchdown: float
     segment_switches: tuple[float, ...]
+    missed_landings: int = 0
+    reached: bool = False
 
 
 @dataclass(frozen=True, eq=False)

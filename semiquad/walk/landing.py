@@ -29,8 +29,10 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+from semiquad.control.transverse import feedback_transform
 from semiquad.errors import SemiQuadError
 from semiquad.vhc.gait import SegmentResult
+from semiquad.vhc.orbit import Orbit
 
 
 class LandingError(SemiQuadError, ValueError):
@@ -86,3 +88,116 @@ def landing_aim(segment: SegmentResult, depth: float) -> LandingAim:
                            f"(dh/dq_n = {dh:.3g} m/rad)")
     th0, the = float(sw.theta0), float(sw.theta_end)
     return LandingAim(theta_a=0.5 * (th0 + the), theta_e=the, delta=-float(depth) / dh)
+
+
+@dataclass(frozen=True)
+class LandingReach:
+    """The swing knee's reach for the ground after missed landings (:class:`MissedLanding`).
+
+    From time t0 [s] the chain's last joint is shifted by delta s(u) [rad], u = (t - t0) / duration
+    clipped to [0, 1] (the smoothstep s of :class:`LandingAim`), then held. Its output y_n (the error
+    from the shifted constraint) gets a servo of its own on top of the segment's controller,
+    y_n'' += -omega^2 y_n - 2 omega dy_n, through the input map of eq. (47): du = N^-1 e_n dv with
+    ``column`` = N^-1 e_n (n-1,) [1 / (kg m^2)] taken at t0. The segment's transverse controller
+    alone tracks y in about 0.2 s (its gain on q_n is ~0.1-9 N m/rad), while the foot rises again
+    from its turning point at ~0.6 m/s^2 and must come down within a few tens of ms."""
+
+    t0: float
+    duration: float
+    delta: float
+    omega: float
+    column: tuple[float, ...]
+
+    def offset(self, t: float) -> tuple[float, float]:
+        """(delta s(u) [rad], d/dt of it [rad/s]) at time t [s]."""
+        u = (t - self.t0) / self.duration
+        if u <= 0.0:
+            return 0.0, 0.0
+        if u >= 1.0:
+            return self.delta, 0.0
+        return self.delta * u * u * (3.0 - 2.0 * u), self.delta * 6.0 * u * (1.0 - u) / self.duration
+
+    def servo(self, x_perp: npt.ArrayLike) -> NDArray[np.float64]:
+        """The servo's torque (n-1,) [N m] from x_perp = (I, y, dy) (2n-1,) of the shifted coordinates."""
+        x = np.asarray(x_perp, dtype=float)
+        m = (x.shape[-1] - 1) // 2
+        w = self.omega
+        return np.asarray(self.column) * (-w * w * float(x[m]) - 2.0 * w * float(x[2 * m]))
+
+
+REACH_AFTER = 2  # the approach after this many misses reaches: the first retry is the orbit's own
+REACH_NEAR = 0.005  # [m]: a swing foot that turns back closer than this to the ground has missed it
+REACH_BELOW = 1e-3  # [m]: the reach aims this far below the ground
+REACH_TIME = 0.03  # [s]: and takes this long
+REACH_OMEGA = 60.0  # [rad/s]: its servo, critically damped
+APPROACH_SPEED = 1e-3  # [m/s]: a swing foot that moves down faster than this approaches the ground
+
+
+class MissedLanding:
+    """Watches the swing foot over the end of a step's last segment; reaches down after missed landings.
+
+    The thesis's steps land at the last segment's turning point with the foot at rest on the ground
+    (:class:`LandingAim`). A foot that turns a fraction of a millimetre high rocks back with the
+    orbit, about 2 s, and comes again: in MuJoCo with a one-sample delay most front-stance steps turn
+    0.05 mm high once and land the second time, but some miss three times and the walk stops
+    (docs/mujoco.md). Once theta is past ``start`` of the way from the segment's start to its turning
+    point, :meth:`shift` follows the foot's vertical speed v (the chain's kinematics at the measured
+    q, dq: the stance foot is the origin). A foot that approached the ground (v < -APPROACH_SPEED)
+    and stops (v >= 0) less than REACH_NEAR above it, without a touchdown, has missed; at the
+    REACH_AFTER-th miss it reaches (:class:`LandingReach`) from its height h to REACH_BELOW under
+    the ground, delta = -(h + REACH_BELOW) / (dh/dq_n) at that pose, over REACH_TIME: it lands
+    where it turned instead of rocking back once more.
+
+    Attributes:
+        misses: the misses seen; reach: the reach once it started, else None.
+    """
+
+    def __init__(self, segment: SegmentResult, orbit: Orbit, start: float = 0.75):
+        sw = segment.swing
+        self.robot, self.orbit = segment.robot, orbit
+        self.theta_from = float(sw.theta0) + start * (float(sw.theta_end) - float(sw.theta0))
+        self.sign = 1.0 if sw.theta_end > sw.theta0 else -1.0
+        self.watching = False
+        self.approached = False
+        self.misses = 0
+        self.reach: LandingReach | None = None
+
+    def shift(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, qa: npt.ArrayLike, dqa: npt.ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The coordinates the segment's controller is fed at time t [s]: (qa, dqa) (n,) [rad, rad/s]
+        (the measured q, dq, possibly already shifted by a :class:`LandingAim`) with the reach taken
+        off q_n; q, dq (n,): the measured chain, which :meth:`shift` watches."""
+        qa = np.array(qa, dtype=float)
+        dqa = np.array(dqa, dtype=float)
+        if self.reach is None:
+            self.reach = self._watch(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
+        if self.reach is not None:
+            d, dd = self.reach.offset(t)
+            qa[-1] -= d
+            dqa[-1] -= dd
+        return qa, dqa
+
+    def _watch(self, t: float, q: NDArray[np.float64], dq: NDArray[np.float64]) -> LandingReach | None:
+        if not self.watching:
+            if self.sign * (float(q[0]) - self.theta_from) < 0:
+                return None
+            self.watching = True
+        J = self.robot.joint_jacobians(q)[-1]
+        v = float(J[1] @ dq)
+        if v < -APPROACH_SPEED:
+            self.approached = True
+        if not self.approached or v < 0:
+            return None
+        self.approached = False
+        h = float(self.robot.joint_positions(q)[-1, 1])
+        if h >= REACH_NEAR:
+            return None
+        self.misses += 1
+        dh = float(J[1, -1])
+        if self.misses < REACH_AFTER or abs(dh) < 1e-6:
+            return None
+        N = feedback_transform(self.orbit.robot, self.orbit.cs, q, dq).N
+        column = np.linalg.solve(N, np.eye(len(N))[:, -1])
+        return LandingReach(t0=t, duration=REACH_TIME, delta=-(max(h, 0.0) + REACH_BELOW) / dh,
+                            omega=REACH_OMEGA, column=tuple(column.tolist()))

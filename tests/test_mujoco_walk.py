@@ -176,8 +176,8 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
     """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'. Every step is within
-    1 mm of the gait's (measured 0.63-0.76 mm over 8 seeds), but one that follows a reach for the
-    ground (:class:`semiquad.walk.landing.MissedLanding`): within 2.5 mm (measured 1.1-1.9 mm; the
+    1 mm of the gait's (measured 0.53-0.78 mm over 8 seeds), but one that follows a reach for the
+    ground (:class:`semiquad.walk.landing.MissedLanding`): within 2.5 mm (measured 0.65-1.92 mm; the
     landed foot slides ~1 mm in the double support). Before the reach, a swing foot that turned just
     above the ground three times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
     Without the lead-in tracker (``lead_in=0``) the delay alone makes the first double support

@@ -1,0 +1,36 @@
+"""The missed-landings table of docs/mujoco.md ("Session 6"): 20 MuJoCo steps with noise and a delay per seed.
+
+    python scripts/missed_landings.py [--noise 1e-4] [--steps 20] SEED...
+
+Prints per seed: the status, the steps that reached for the ground, the largest step error of the
+other steps and of the steps right after a reach [mm].
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from semiquad.engine import walk_mujoco
+from semiquad.walk import design_walk
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("seeds", type=int, nargs="+")
+    ap.add_argument("--noise", type=float, default=1e-4)
+    ap.add_argument("--steps", type=int, default=20)
+    args = ap.parse_args()
+    plan = design_walk()
+    print("seed  status  reached  max error other [mm]  after a reach [mm]")
+    for seed in args.seeds:
+        r = walk_mujoco(plan, args.steps, noise=args.noise, delay=True, seed=seed)
+        err = [1e3 * abs(s.step_length - s.nominal_step_length) for s in r.steps]
+        after = {i for i in range(1, len(r.steps)) if r.steps[i - 1].reached}
+        other = max((e for i, e in enumerate(err) if i not in after), default=0.0)
+        late = max((err[i] for i in after), default=float("nan"))
+        print(f"{seed:4d}  {r.status:6s}  {sum(s.reached for s in r.steps):7d}  {other:20.2f}  {late:18.2f}"
+              f"   {r.reason}")
+
+
+if __name__ == "__main__":
+    main()

@@ -21,15 +21,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     args = ap.parse_args()
     plan = design_walk()
-    print("seed  status  reached  max error other [mm]  after a reach [mm]")
+    print("seed  status  misses  reached  max error other [mm] (step)  after a reach [mm]")
     for seed in args.seeds:
         r = walk_mujoco(plan, args.steps, noise=args.noise, delay=True, seed=seed)
         err = [1e3 * abs(s.step_length - s.nominal_step_length) for s in r.steps]
         after = {i for i in range(1, len(r.steps)) if r.steps[i - 1].reached}
-        other = max((e for i, e in enumerate(err) if i not in after), default=0.0)
+        other = max(((e, i) for i, e in enumerate(err) if i not in after), default=(0.0, -1))
         late = max((err[i] for i in after), default=float("nan"))
-        print(f"{seed:4d}  {r.status:6s}  {sum(s.reached for s in r.steps):7d}  {other:20.2f}  {late:18.2f}"
-              f"   {r.reason}")
+        misses = sum(s.missed_landings for s in r.steps)
+        print(f"{seed:4d}  {r.status:6s}  {misses:6d}  {sum(s.reached for s in r.steps):7d}  {other[0]:20.2f} ({other[1]:2d})"
+              f"  {late:18.2f}   {r.reason}")
 
 
 if __name__ == "__main__":

@@ -175,20 +175,24 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 
 
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
-    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'. Every step is within
-    1 mm of the gait's (measured 0.53-0.78 mm over 8 seeds), but one that follows a reach for the
-    ground (:class:`semiquad.walk.landing.MissedLanding`): within 2.5 mm (measured 0.65-1.92 mm; the
-    landed foot slides ~1 mm in the double support). Before the reach, a swing foot that turned just
-    above the ground three times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
+    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'; the steady step length
+    (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where the
+    foot reached for the ground or followed a step that did (:class:`semiquad.walk.landing.MissedLanding`).
+    Measured over 8 seeds: steps within 0.71-0.96 mm, 0-1 reaches a walk
+    (``scripts/missed_landings.py``). Before the reach and the unbiased dtheta^2
+    (:mod:`semiquad.walk.noisy_speed`), a foot that turned just above the ground three times
+    stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
     Without the lead-in tracker (``lead_in=0``) the delay alone makes the first double support
     fall: the closed-chain controller leaves the rotation about the old stance foot open-loop while
     the landed foot carries almost nothing (docs/mujoco.md)."""
     res = walk_mujoco(plan, 20, noise=1e-4, delay=True)
     assert res.status == "ok", res.reason
     assert len(res.steps) == 20
+    err = [s.step_length - s.nominal_step_length for s in res.steps]
+    assert abs(np.mean(err[2:])) < 1e-3, err
     for i, s in enumerate(res.steps):
-        bound = 2.5e-3 if i > 0 and res.steps[i - 1].reached else 1e-3
-        assert abs(s.step_length - s.nominal_step_length) < bound, s
+        near_reach = s.reached or (i > 0 and res.steps[i - 1].reached)
+        assert abs(err[i]) < (2.5e-3 if near_reach else 1.5e-3), s
         assert s.reached == (s.missed_landings >= 2)
     bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()

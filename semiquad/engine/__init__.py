@@ -7,7 +7,7 @@
 """
 
 from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
-from semiquad.engine.mujoco_walk import Push, walk_mujoco
-from semiquad.engine.records import MujocoStep, MujocoWalkResult
+from semiquad.engine.mujoco_walk import walk_mujoco
+from semiquad.engine.records import MujocoStep, MujocoWalkResult, Push
 
 __all__ = ["EngineError", "Measurement", "MujocoPlant", "MujocoStep", "MujocoWalkResult", "Push", "walk_mujoco"]

@@ -39,13 +39,12 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
-from semiquad.engine.records import MujocoStep, MujocoWalkResult
+from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push
 from semiquad.model.floating import floating_from_pinned
 from semiquad.model.mjcf_floating import ContactSettings
 from semiquad.model.params import RobotParams
@@ -57,6 +56,7 @@ from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.landing import MissedLanding
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
+from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.stance import joint_torques, stance_floats
 
@@ -67,17 +67,8 @@ F_OFF = 0.05  # [N]: and has lifted off below this one
 FALL_HEIGHT = 0.0  # [m]: a knee or hip this low has reached the ground
 AIRBORNE_TIME = 0.02  # [s]: the stance foot unloaded this long has left the ground
 SLIP_LIMIT = 0.005  # [m]: a supporting foot that slides this far has slipped
-PUSH_DURATION = 0.05  # [s]: a push's impulse is spread over this long
 LEAD_IN = 0.1  # [s]: the first part of each double support run by the lead-in tracker (semiquad.walk.lead_in_tracker)
 MAX_SPEED = 1e3
-
-
-@dataclass(frozen=True)
-class Push:
-    """A horizontal impulse [N s] on the platform, starting at time t [s] (over PUSH_DURATION)."""
-
-    t: float
-    impulse: float
 
 
 class _Stop(Exception):
@@ -90,8 +81,9 @@ class _Walker:
     """The phase machine of one MuJoCo walk (module docstring)."""
 
     def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
-                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float):
+                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float, velocity_noise: float, unbias: bool):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
+        self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
         self.tracker: LeadInTracker | None = None
         self.warm = warm_starts
@@ -125,6 +117,7 @@ class _Walker:
         self.stats = dict(slip=0.0, fr=0.0, umax=0.0, sat=0, k=0)
         self.t_limit = t + 3.0 * p.nominal_single_support_time(self.gs)
         self.x_perp = np.zeros(2 * p.robot.n - 1)
+        self.speed_var = theta_speed_variance(self.stance, self.velocity_noise) if self.unbias else 0.0
         self.miss: MissedLanding | None = None
 
     def start_double(self, t: float, meas: Measurement) -> None:
@@ -173,6 +166,8 @@ class _Walker:
         ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
+        if self.speed_var:  # semiquad.walk.noisy_speed
+            dq = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0]))
         aim = p.landing(k)
         qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
         if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.landing.MissedLanding
@@ -289,6 +284,7 @@ def walk_mujoco(
     record_dt: float = 0.01,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
     lead_in: float = LEAD_IN,
+    unbias_speed: bool = True,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -300,6 +296,8 @@ def walk_mujoco(
         noise: std of the Gaussian noise on each measured X entry [rad, m]; velocity_noise: on dX
             [rad/s, m/s] (None: 10 * noise, what differentiating filtered encoders would give).
         delay: the controller sees the previous sample's measurement (one-sample delay).
+        unbias_speed: the single-support controller knows the velocity noise and takes its variance
+            off dtheta^2 (:mod:`semiquad.walk.noisy_speed`).
         seed: seeds the noise.
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].
@@ -330,10 +328,10 @@ def walk_mujoco(
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)
     w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts,
-                lead_in)
+                lead_in, vnoise, unbias_speed)
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
-                    seed=int(seed), lead_in=float(lead_in), mismatch=robot_mismatch is not None,
-                    terrain=terrain is not None,
+                    seed=int(seed), lead_in=float(lead_in), unbias_speed=bool(unbias_speed),
+                    mismatch=robot_mismatch is not None, terrain=terrain is not None,
                     push=None if push is None else [push.t, push.impulse], timestep=plant.timestep)
     every = max(1, round(record_dt / dt))
     status, reason = "ok", ""

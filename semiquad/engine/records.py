@@ -1,4 +1,4 @@
-"""What a MuJoCo walk returns: per-step numbers, the run's status, and a time series.
+"""What a MuJoCo walk is given (a push) and returns: per-step numbers, the run's status, and a time series.
 
 Units: t [s], lengths [m], angles [rad], speeds [m/s], forces [N], torques [N m].
 """
@@ -12,6 +12,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 Status = Literal["ok", "fell", "slipped", "diverged", "cancelled"]
+PUSH_DURATION = 0.05  # [s]: a push's impulse is spread over this long
+
+
+@dataclass(frozen=True)
+class Push:
+    """A horizontal impulse [N s] on the platform, starting at time t [s] (over PUSH_DURATION)."""
+
+    t: float
+    impulse: float
 
 
 class MujocoStep(NamedTuple):

@@ -22,7 +22,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from semiquad.engine.mujoco_plant import EngineError
-from semiquad.engine.mujoco_walk import Push, walk_mujoco
+from semiquad.engine.mujoco_walk import walk_mujoco
+from semiquad.engine.records import Push
 from semiquad.model.params import RobotParams, frozen_array
 from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report

@@ -29,7 +29,8 @@ def main() -> None:
         other = max(((e, i) for i, e in enumerate(err) if i not in after), default=(0.0, -1))
         late = max((err[i] for i in after), default=float("nan"))
         misses = sum(s.missed_landings for s in r.steps)
-        print(f"{seed:4d}  {r.status:6s}  {misses:6d}  {sum(s.reached for s in r.steps):7d}  {other[0]:20.2f} ({other[1]:2d})"
+        reached = sum(s.reached for s in r.steps)
+        print(f"{seed:4d}  {r.status:6s}  {misses:6d}  {reached:7d}  {other[0]:20.2f} ({other[1]:2d})"
               f"  {late:18.2f}   {r.reason}")
 
 

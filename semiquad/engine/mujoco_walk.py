@@ -284,7 +284,7 @@ def walk_mujoco(
     record_dt: float = 0.01,
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
     lead_in: float = LEAD_IN,
-    unbias_speed: bool = True,
+    unbias_speed: bool | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -297,7 +297,9 @@ def walk_mujoco(
             [rad/s, m/s] (None: 10 * noise, what differentiating filtered encoders would give).
         delay: the controller sees the previous sample's measurement (one-sample delay).
         unbias_speed: the single-support controller knows the velocity noise and takes its variance
-            off dtheta^2 (:mod:`semiquad.walk.noisy_speed`).
+            off dtheta^2 (:mod:`semiquad.walk.noisy_speed`); None: unless the plan aims its landings
+            (``plan.landing_depth`` > 0: an aimed foot lands before the turning point, and the
+            unbiased energy made it slip at noise 3e-4 with the delay, docs/mujoco.md).
         seed: seeds the noise.
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].
@@ -324,6 +326,7 @@ def walk_mujoco(
         raise EngineError(f"rate: expected a rate whose period is a multiple of the {plant.timestep:g} s "
                           f"timestep, found {rate!r} Hz")
     vnoise = 10.0 * noise if velocity_noise is None else float(velocity_noise)
+    unbias_speed = plan.landing_depth == 0 if unbias_speed is None else bool(unbias_speed)
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)

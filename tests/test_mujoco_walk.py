@@ -259,3 +259,13 @@ def test_the_per_segment_controller_walks_in_mujoco_too():
     res = walk_mujoco(design_walk(controller="segments"), 4)
     assert res.status == "ok", res.reason
     assert all(abs(s.step_length - s.nominal_step_length) < 1e-3 for s in res.steps)
+
+
+def test_the_unbiased_square_is_on_unless_the_plan_aims_its_landings(plan):
+    """walk_mujoco(unbias_speed=None): on for the shipped plan, off for an aimed one, as asked otherwise."""
+    stop = threading.Event()
+    stop.set()
+    aimed = design_walk(landing_depth=0.002)
+    assert walk_mujoco(plan, 1, cancel=stop).settings["unbias_speed"] is True
+    assert walk_mujoco(aimed, 1, cancel=stop).settings["unbias_speed"] is False
+    assert walk_mujoco(aimed, 1, cancel=stop, unbias_speed=True).settings["unbias_speed"] is True

@@ -172,7 +172,8 @@ class _Walker:
         qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
         if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.landing.MissedLanding
             self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
-            qa, dqa = self.miss.shift(t, q, dq, qa, dqa)
+            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=float(meas.F_hind[1] if self.wi == 0 else
+                                                                         meas.F_front[1]) > F_OFF)
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:

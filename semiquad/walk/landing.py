@@ -127,10 +127,11 @@ class LandingReach:
 
 REACH_AFTER = 2  # the approach after this many misses reaches: the first retry is the orbit's own
 REACH_NEAR = 0.005  # [m]: a swing foot that turns back closer than this to the ground has missed it
-REACH_BELOW = 1e-3  # [m]: the reach aims this far below the ground
+REACH_BELOW = 2e-3  # [m]: the reach aims this far below the ground (1 mm: a 0.5 mm low spot was touched at < 1 N)
 REACH_TIME = 0.03  # [s]: and takes this long
 REACH_OMEGA = 60.0  # [rad/s]: its servo, critically damped
 APPROACH_SPEED = 1e-3  # [m/s]: a swing foot that moves down faster than this approaches the ground
+WATCH_EVERY = 4  # the foot is looked at every 4th control sample (4 ms at 1 kHz; it turns over ~50 ms)
 
 
 class MissedLanding:
@@ -142,8 +143,9 @@ class MissedLanding:
     0.05 mm high once and land the second time, but some miss three times and the walk stops
     (docs/mujoco.md). Once theta is past ``start`` of the way from the segment's start to its turning
     point, :meth:`shift` follows the foot's vertical speed v (the chain's kinematics at the measured
-    q, dq: the stance foot is the origin). A foot that approached the ground (v < -APPROACH_SPEED)
-    and stops (v >= 0) less than REACH_NEAR above it, without a touchdown, has missed; at the
+    q, dq: the stance foot is the origin; every WATCH_EVERY-th call). A foot that approached the
+    ground (v < -APPROACH_SPEED) and stops (v >= 0) less than REACH_NEAR above it, without contact,
+    has missed; at the
     REACH_AFTER-th miss it reaches (:class:`LandingReach`) from its height h to REACH_BELOW under
     the ground, delta = -(h + REACH_BELOW) / (dh/dq_n) at that pose, over REACH_TIME: it lands
     where it turned instead of rocking back once more.
@@ -160,34 +162,43 @@ class MissedLanding:
         self.watching = False
         self.approached = False
         self.misses = 0
+        self.calls = 0
         self.reach: LandingReach | None = None
 
     def shift(
-        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, qa: npt.ArrayLike, dqa: npt.ArrayLike
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, qa: npt.ArrayLike, dqa: npt.ArrayLike,
+        touching: bool = False,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The coordinates the segment's controller is fed at time t [s]: (qa, dqa) (n,) [rad, rad/s]
         (the measured q, dq, possibly already shifted by a :class:`LandingAim`) with the reach taken
-        off q_n; q, dq (n,): the measured chain, which :meth:`shift` watches."""
+        off q_n; q, dq (n,): the measured chain, which :meth:`shift` watches; ``touching``: the swing
+        foot has a (small) contact force: a foot that stops on the ground is landing, not missing."""
+        if self.reach is None:
+            self.calls += 1
+            if self.calls % WATCH_EVERY:
+                return np.asarray(qa, dtype=float), np.asarray(dqa, dtype=float)
+            self.reach = self._watch(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), touching)
+            if self.reach is None:
+                return np.asarray(qa, dtype=float), np.asarray(dqa, dtype=float)
         qa = np.array(qa, dtype=float)
         dqa = np.array(dqa, dtype=float)
-        if self.reach is None:
-            self.reach = self._watch(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float))
-        if self.reach is not None:
-            d, dd = self.reach.offset(t)
-            qa[-1] -= d
-            dqa[-1] -= dd
+        d, dd = self.reach.offset(t)
+        qa[-1] -= d
+        dqa[-1] -= dd
         return qa, dqa
 
-    def _watch(self, t: float, q: NDArray[np.float64], dq: NDArray[np.float64]) -> LandingReach | None:
+    def _watch(
+        self, t: float, q: NDArray[np.float64], dq: NDArray[np.float64], touching: bool
+    ) -> LandingReach | None:
         if not self.watching:
-            if self.sign * (float(q[0]) - self.theta_from) < 0:
+            if self.sign * (q[0] - self.theta_from) < 0:
                 return None
             self.watching = True
         J = self.robot.joint_jacobians(q)[-1]
         v = float(J[1] @ dq)
         if v < -APPROACH_SPEED:
             self.approached = True
-        if not self.approached or v < 0:
+        if not self.approached or v < 0 or touching:
             return None
         self.approached = False
         h = float(self.robot.joint_positions(q)[-1, 1])

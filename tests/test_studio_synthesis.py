@@ -372,7 +372,8 @@ def test_walk_in_mujoco_plays_with_its_measured_forces(fresh):
     res = wp.mujoco_result
     assert res is not None and wp.result is None, wp.info.content
     assert "in MuJoCo" in wp.info.content and res.status in wp.info.content and res.reason in wp.info.content
-    assert "step(s) in MuJoCo**" in wp.table.content
+    assert "step(s) in MuJoCo**" in wp.table.content and "| missed landings |" in wp.table.content
+    assert all(f"| {s.missed_landings}" in wp.table.content for s in res.steps)
     tr = wp.track
     assert tr.duration == pytest.approx(res.t[-1] - res.t[0])
     k = len(res.t) // 2

@@ -14,7 +14,7 @@ from semiquad.engine import EngineError, MujocoPlant, Push, walk_mujoco  # noqa:
 from semiquad.engine.mujoco_walk import start_state  # noqa: E402
 from semiquad.engine.robustness import Sample, draw_samples, perturbed_params, terrain_tiles  # noqa: E402
 from semiquad.model.floating import FloatingModel  # noqa: E402
-from semiquad.walk import design_walk, simulate_walk  # noqa: E402
+from semiquad.walk import design_walk, missed_landing, simulate_walk  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -177,8 +177,8 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
     """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'; the steady step length
     (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where the
-    foot reached for the ground or followed a step that did (:class:`semiquad.walk.landing.MissedLanding`).
-    Measured over 8 seeds: steps within 0.71-0.96 mm, 0-1 reaches a walk
+    foot reached for the ground or followed a step that did (:class:`semiquad.walk.missed_landing.MissedLanding`).
+    Measured over 8 seeds: 'ok', steps within 0.71-0.96 mm, no miss and no reach
     (``scripts/missed_landings.py``). Before the reach and the unbiased dtheta^2
     (:mod:`semiquad.walk.noisy_speed`), a foot that turned just above the ground three times
     stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
@@ -193,7 +193,7 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
     for i, s in enumerate(res.steps):
         near_reach = s.reached or (i > 0 and res.steps[i - 1].reached)
         assert abs(err[i]) < (2.5e-3 if near_reach else 1.5e-3), s
-        assert s.reached == (s.missed_landings >= 2)
+        assert s.reached == (s.missed_landings >= missed_landing.REACH_AFTER)
     bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
 
@@ -209,16 +209,14 @@ def test_a_foot_that_misses_a_low_landing_spot_reaches_down(plan, monkeypatch):
     """The first step's landing spot 0.5 mm low: the swing foot turns above it twice, then reaches
     down and lands (measured 0.54 mm short, at 0.012 m/s) and the walk goes on; with the reach
     switched off it turns above it until the step's time is up: 'fell'."""
-    import semiquad.walk.landing as landing
-
     terrain = _landing_spot(plan, 5e-4)
     res = walk_mujoco(plan, 2, terrain=terrain)
     assert res.status == "ok", res.reason
     first = res.steps[0]
-    assert first.missed_landings == landing.REACH_AFTER and first.reached
+    assert first.missed_landings == missed_landing.REACH_AFTER and first.reached
     assert abs(first.step_length - first.nominal_step_length) < 1e-3
     assert not res.steps[1].reached
-    monkeypatch.setattr(landing, "REACH_AFTER", 10**6)
+    monkeypatch.setattr(missed_landing, "REACH_AFTER", 10**6)
     stuck = walk_mujoco(plan, 2, terrain=terrain)
     assert stuck.status == "fell" and "no touchdown" in stuck.reason and stuck.touchdowns == 0
 
@@ -262,10 +260,17 @@ def test_the_per_segment_controller_walks_in_mujoco_too():
 
 
 def test_the_unbiased_square_is_on_unless_the_plan_aims_its_landings(plan):
-    """walk_mujoco(unbias_speed=None): on for the shipped plan, off for an aimed one, as asked otherwise."""
+    """walk_mujoco(unbias_speed=None): on for the shipped plan, off for an aimed one, as asked otherwise;
+    on, it changes the controller's input (the first 0.1 s with noise 1e-4 end elsewhere), off with no
+    noise it changes nothing."""
     stop = threading.Event()
-    stop.set()
+    stop.set()  # looked at after 100 samples: the walk ends 'cancelled' at 0.1 s
     aimed = design_walk(landing_depth=0.002)
     assert walk_mujoco(plan, 1, cancel=stop).settings["unbias_speed"] is True
     assert walk_mujoco(aimed, 1, cancel=stop).settings["unbias_speed"] is False
     assert walk_mujoco(aimed, 1, cancel=stop, unbias_speed=True).settings["unbias_speed"] is True
+    on, off = (walk_mujoco(plan, 1, noise=1e-4, cancel=stop, record_dt=1e-3, unbias_speed=u) for u in (True, False))
+    assert on.status == off.status == "cancelled"
+    assert np.max(np.abs(on.X[-1] - off.X[-1])) > 1e-9
+    quiet = [walk_mujoco(plan, 1, cancel=stop, record_dt=1e-3, unbias_speed=u).X for u in (True, False)]
+    assert np.array_equal(*quiet)

@@ -44,3 +44,15 @@ def test_the_unbiased_square_has_the_true_mean_and_keeps_dy():
     assert abs(np.mean(fixed) - true**2) < 4 * se
     dq = [0.02, 0.1, 0.2, 0.3, 0.4]
     assert unbiased_speed(dq, 0.0, tangent) == dq
+
+
+def test_at_rest_the_clamp_leaves_half_the_bias():
+    """dtheta = 0 (a turning point): the mean of dtheta'^2 is 2 phi(1) var = 0.484 var, not 0 (the raw
+    square's mean: var). At dtheta = sd the clamp's bias is 0.3 var (the raw: var); at 3 sd, nothing."""
+    tangent = np.array([1.0, 2.0, -1.0, 0.5, 0.3])
+    sd, rng = 0.01, np.random.default_rng(2)
+    for k, lo, hi in ((0, 0.46, 0.51), (1, 0.25, 0.36), (3, -0.05, 0.05)):
+        e = rng.normal(0.0, sd, 40000)
+        fed = np.array([unbiased_speed([k * sd + x, 0.0, 0.0, 0.0, 0.0], sd * sd, tangent)[0] for x in e])
+        bias = np.mean(fed**2) / (sd * sd) - k * k
+        assert lo < bias < hi, (k, bias)

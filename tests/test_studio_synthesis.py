@@ -373,7 +373,10 @@ def test_walk_in_mujoco_plays_with_its_measured_forces(fresh):
     assert res is not None and wp.result is None, wp.info.content
     assert "in MuJoCo" in wp.info.content and res.status in wp.info.content and res.reason in wp.info.content
     assert "step(s) in MuJoCo**" in wp.table.content and "| missed landings |" in wp.table.content
-    assert all(f"| {s.missed_landings}" in wp.table.content for s in res.steps)
+    rows = [line for line in wp.table.content.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) == len(res.steps)
+    for line, s in zip(rows, res.steps):
+        assert line.endswith(f"| {s.missed_landings}{' (reached down)' if s.reached else ''} |"), line
     tr = wp.track
     assert tr.duration == pytest.approx(res.t[-1] - res.t[0])
     k = len(res.t) // 2

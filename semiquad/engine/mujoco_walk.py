@@ -15,7 +15,7 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
   contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes
   the ground earlier (after a lift-off from a double support it leaves the ground slowly) is not a
   touchdown. A foot that turns back just above the ground rocks back with the orbit and comes
-  again; at its second miss it reaches down (:class:`semiquad.walk.landing.MissedLanding`).
+  again; at its second miss it reaches down (:class:`semiquad.walk.missed_landing.MissedLanding`).
 * double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan of
   :func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` from the measured touchdown pose to
   :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
@@ -54,8 +54,8 @@ from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
-from semiquad.walk.landing import MissedLanding
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
+from semiquad.walk.missed_landing import MissedLanding
 from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.stance import joint_torques, stance_floats
@@ -166,14 +166,13 @@ class _Walker:
         ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
-        if self.speed_var:  # semiquad.walk.noisy_speed
-            dq = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0]))
+        dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
         aim = p.landing(k)
-        qa, dqa = (np.array(q), np.array(dq)) if aim is None else aim.shift(q, dq)
-        if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.landing.MissedLanding
+        qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
+        if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.missed_landing
             self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
-            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=float(meas.F_hind[1] if self.wi == 0 else
-                                                                         meas.F_front[1]) > F_OFF)
+            Fw = meas.F_hind[1] if self.wi == 0 else meas.F_front[1]
+            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=float(Fw) > F_OFF)
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:

@@ -36,7 +36,7 @@ class MujocoStep(NamedTuple):
     touchdown for the last segment's orbit, from the measurement; segment_switches: the times of
     the in-step constraint switches [s]; missed_landings: how often the swing foot turned back above
     the ground before it landed; reached: whether it then reached down
-    (:class:`semiquad.walk.landing.MissedLanding`). Build with keywords.
+    (:class:`semiquad.walk.missed_landing.MissedLanding`). Build with keywords.
     """
 
     index: int  # type: ignore[assignment]  # shadows tuple.index: the step table's first column

@@ -5,12 +5,18 @@ feedback transform has dtheta^2 too (eq. 47). With white noise of std s on each 
 the stance chain's dtheta = a . dX (eq. 29; a = :data:`THETA_ROWS`, |a|^2 = 3 for either stance)
 has variance s^2 |a|^2, so E[dtheta_meas^2] = dtheta^2 + s^2 |a|^2. The controller then sees I
 too high by that much and takes that energy out of each single support. That is enough to miss
-the ground: in MuJoCo with velocity noise 1e-3 rad/s the front-stance steps turned 0.05 mm above
-the ground, 1-2 times each (docs/mujoco.md, "Session 6").
+the ground: in MuJoCo with velocity noise 1e-3 rad/s most front-stance steps turned 0.05 mm above
+the ground once before they landed (docs/mujoco.md, "Session 6").
 
 :func:`unbiased_speed` feeds the controller dtheta' = sign(dtheta) sqrt(max(dtheta^2 - var, 0)),
 and moves dq along the constraint's tangent Phi'(theta) so that dy = dq_{2..n} - Phi'_{2..n} dtheta
 keeps its measured value. The controller is told the sensors' noise, as an estimator would be.
+
+The square is unbiased only where |dtheta| is well above the noise. Near dtheta = 0, at the turning
+points where the steps land, the clamp leaves E[max(e^2 - var, 0)] = 2 phi(1) var = 0.48 var for
+Gaussian e (the raw square: var), and the sign of dtheta' is the noise's. A landing aim
+(:class:`~semiquad.walk.landing.LandingAim`) shifts q_n by a function of theta: fed the new
+dtheta, its dy_n is not the measured one.
 
 Units: angles [rad], speeds [rad/s], variances [rad^2/s^2].
 """

@@ -111,3 +111,18 @@ def test_the_numpy_fallback_gives_the_same_gait(robot):
     gait = thesis_balanced_gait()
     assert_same(compute_gait(slow, gait, samples=SAMPLES, cache=SegmentCache()),
                 compute_gait(robot, gait, samples=SAMPLES, cache=SegmentCache()))
+
+
+def test_the_counters_add_up_under_concurrent_calls():
+    """Four threads counting 5000 each: 20000, no lost update (the counters are added under the lock)."""
+    import threading
+
+    from semiquad.vhc.segment_reuse import SegmentCache
+
+    cache = SegmentCache()
+    threads = [threading.Thread(target=lambda: [cache.count("hits") for _ in range(5000)]) for _ in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert (cache.hits, cache.mirrored, cache.misses) == (20000, 0, 0)

@@ -210,14 +210,14 @@ def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float 
                               seg.until, seg.theta_switch if seg.until == "theta" else None, samples, search)
             reused = cache.get(key)
             if reused is not None:
-                cache.hits += 1
+                cache.count("hits")
             elif seg.mirrored and case == "mirror":
                 front = next((k for k, r in enumerate(results) if not r.segment.mirrored and r.segment.set == seg.set
                               and mirrors_back(r.swing, th0, dth0, seg.until, search)), None)
                 if front is not None:
                     msw = mirrored_swing(results[front].swing)
                     reused = (msw, mirrored_profile(unshifted[front], msw, cs.name or seg.set))
-                    cache.mirrored += 1
+                    cache.count("mirrored")
                     cache.put(key, reused)
         if reused is not None:
             sw, prof = reused
@@ -236,7 +236,7 @@ def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float 
                 )
             prof = profile(model, cs, sw, name=cs.name or seg.set)
             if cache is not None:
-                cache.misses += 1
+                cache.count("misses")
                 cache.put(key, (sw, prof))
         unshifted.append(prof)
         prof = _shift(prof, t)

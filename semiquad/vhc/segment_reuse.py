@@ -29,6 +29,7 @@ import math
 import threading
 from collections import OrderedDict
 from collections.abc import Hashable
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,7 +48,8 @@ class SegmentCache:
 
     Give one to :func:`~semiquad.vhc.gait.compute_gait` (``cache=``) to reuse segments an edit does not
     touch and, on a front-back symmetric robot, the hind step's mirror images of the front step.
-    Thread-safe; counters :attr:`hits`, :attr:`mirrored` and :attr:`misses` say what the last calls did.
+    Thread-safe; counters :attr:`hits`, :attr:`mirrored` and :attr:`misses` say what the last calls did
+    (:meth:`count` adds to them under the cache's lock).
     """
 
     def __init__(self, size: int = 32):
@@ -58,6 +60,12 @@ class SegmentCache:
         self.hits = 0
         self.mirrored = 0
         self.misses = 0
+
+    def count(self, kind: Literal["hits", "mirrored", "misses"]) -> None:
+        """Add one to the counter ``kind``: 'hits' (reused), 'mirrored' (mapped from the front step) or
+        'misses' (solved)."""
+        with self._lock:
+            setattr(self, kind, getattr(self, kind) + 1)
 
     def get(self, key: Hashable) -> tuple[HalfSwing, MotionProfile] | None:
         with self._lock:

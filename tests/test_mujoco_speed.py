@@ -12,7 +12,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from semiquad.engine import MujocoPlant  # noqa: E402
-from semiquad.engine.mujoco_walk import start_state  # noqa: E402
+from semiquad.engine.start import start_state  # noqa: E402
 from semiquad.walk import design_walk  # noqa: E402
 
 

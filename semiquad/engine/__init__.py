@@ -2,7 +2,8 @@
 
 - :mod:`~semiquad.engine.mujoco_plant`: the floating MJCF as a plant (torques in, sensors out).
 - :mod:`~semiquad.engine.mujoco_walk`: :func:`walk_mujoco`, the library's controllers in its loop.
-- :mod:`~semiquad.engine.records`: what a MuJoCo walk returns.
+- :mod:`~semiquad.engine.records`: what a MuJoCo walk is given (a push) and returns.
+- :mod:`~semiquad.engine.start`: where it starts (the gait's first state on the plant's robot).
 - :mod:`~semiquad.engine.robustness`: mismatched robots, pushes and rough ground, in a process pool.
 """
 

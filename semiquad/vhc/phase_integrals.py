@@ -55,29 +55,26 @@ class _Antiderivative:
 
     def value(self, x: float) -> float:
         """The interpolant at one point, in plain floats (the same arithmetic as :meth:`__call__`)."""
+        return self.value_and_slope(x)[0]
+
+    def value_and_slope(self, x: float) -> tuple[float, float]:
+        """(G(x), G'(x)) of the interpolant at one point, in plain floats."""
         u = (x - self.x0) / self.h
         i = min(max(math.floor(u), 0), self.nodes.size - 2)
         s = u - i
         s2, s3 = s * s, s * s * s
         G, f, h = self.nodes, self.f, self.h
-        return float((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
-                     + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
+        v = ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
+             + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
+        d = (6 * s2 - 6 * s) * (G[i] - G[i + 1]) / h + (3 * s2 - 4 * s + 1) * f[i] + (3 * s2 - 2 * s) * f[i + 1]
+        return float(v), float(d)
 
     def solve(self, y: float, lo: float, hi: float) -> float:
         """The x in [lo, hi] where the interpolant equals y, given it crosses y there (bracketed
         Newton on the cubic pieces in plain floats, to the last bits of x)."""
-        x0, h, G, f = self.x0, self.h, self.nodes, self.f
-        last = G.size - 2
-
         def g(x: float) -> tuple[float, float]:  # value - y and slope at x
-            u = (x - x0) / h
-            i = min(max(int(math.floor(u)), 0), last)
-            s = u - i
-            s2, s3 = s * s, s * s * s
-            v = ((2 * s3 - 3 * s2 + 1) * G[i] + (s3 - 2 * s2 + s) * h * f[i]
-                 + (3 * s2 - 2 * s3) * G[i + 1] + (s3 - s2) * h * f[i + 1])
-            d = ((6 * s2 - 6 * s) * (G[i] - G[i + 1]) / h + (3 * s2 - 4 * s + 1) * f[i] + (3 * s2 - 2 * s) * f[i + 1])
-            return float(v) - y, float(d)
+            v, d = self.value_and_slope(x)
+            return v - y, d
 
         a, b = (lo, hi) if lo < hi else (hi, lo)
         ga, _ = g(a)

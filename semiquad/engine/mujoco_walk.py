@@ -168,10 +168,10 @@ class _Walker:
         dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
         aim = p.landing(k)
         qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
+        Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
         if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.missed_landing
             self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
-            Fw = meas.F_hind[1] if self.wi == 0 else meas.F_front[1]
-            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=float(Fw) > F_OFF)
+            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=Fy[self.wi] > F_OFF)
         u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:
@@ -180,7 +180,6 @@ class _Walker:
             self.j += 1
             self.switches.append(t)
             return self.torque(t, meas)
-        Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
         if not self.lifted and Fy[self.wi] < F_OFF:
             self.lifted = True
         if Fy[self.si] < F_OFF:

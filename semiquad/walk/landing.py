@@ -33,6 +33,15 @@ from semiquad.errors import SemiQuadError
 from semiquad.vhc.gait import SegmentResult
 
 
+def smoothstep(u: float) -> tuple[float, float]:
+    """(s(u), ds/du) of s(u) = 3 u^2 - 2 u^3 on u clipped to [0, 1] (0 and 1 outside it, slope 0)."""
+    if u <= 0.0:
+        return 0.0, 0.0
+    if u >= 1.0:
+        return 1.0, 0.0
+    return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
+
+
 class LandingError(SemiQuadError, ValueError):
     """A landing aim cannot be built (bad depth, a segment that does not move)."""
 
@@ -48,12 +57,8 @@ class LandingAim:
     def offset(self, theta: float, dtheta: float) -> tuple[float, float]:
         """(delta s(u), d/dt of it) at (theta [rad], dtheta [rad/s])."""
         w = self.theta_e - self.theta_a
-        u = (theta - self.theta_a) / w
-        if u <= 0.0:
-            return 0.0, 0.0
-        if u >= 1.0:
-            return self.delta, 0.0
-        return self.delta * u * u * (3.0 - 2.0 * u), self.delta * 6.0 * u * (1.0 - u) * dtheta / w
+        v, dv = smoothstep((theta - self.theta_a) / w)
+        return self.delta * v, self.delta * dv * dtheta / w
 
     def shift(
         self, q: npt.ArrayLike, dq: npt.ArrayLike

@@ -31,6 +31,7 @@ from semiquad.control.transverse import feedback_transform
 from semiquad.errors import SemiQuadError
 from semiquad.vhc.gait import SegmentResult
 from semiquad.vhc.orbit import Orbit
+from semiquad.walk.landing import smoothstep
 
 REACH_AFTER = 2  # the approach after this many misses reaches: the first retry is the orbit's own
 REACH_NEAR = 0.005  # [m]: a foot that turns back closer than this to the stance foot's level has missed
@@ -52,7 +53,7 @@ class LandingReach:
     """The swing foot's reach for the ground after missed landings (module doc).
 
     From time t0 [s] the chain's last joint is shifted by delta s(u) [rad], u = (t - t0) / duration
-    clipped to [0, 1] (the smoothstep s(u) = 3 u^2 - 2 u^3), then held. Its output y_n (the error
+    clipped to [0, 1] (:func:`~semiquad.walk.landing.smoothstep`), then held. Its output y_n (the error
     from the shifted constraint) gets a servo of its own on top of the segment's controller,
     y_n'' += -omega^2 y_n - 2 omega dy_n, through the input map of eq. (47): du = N^-1 e_n dv with
     ``column`` = N^-1 e_n (n-1,) [kg m^2] taken at t0.
@@ -77,12 +78,8 @@ class LandingReach:
 
     def offset(self, t: float) -> tuple[float, float]:
         """(delta s(u) [rad], d/dt of it [rad/s]) at time t [s]."""
-        u = (t - self.t0) / self.duration
-        if u <= 0.0:
-            return 0.0, 0.0
-        if u >= 1.0:
-            return self.delta, 0.0
-        return self.delta * u * u * (3.0 - 2.0 * u), self.delta * 6.0 * u * (1.0 - u) / self.duration
+        v, dv = smoothstep((t - self.t0) / self.duration)
+        return self.delta * v, self.delta * dv / self.duration
 
     def servo(self, x_perp: npt.ArrayLike) -> NDArray[np.float64]:
         """The servo's torque (n-1,) [N m] from x_perp = (I, y, dy) (2n-1,) of the shifted coordinates."""

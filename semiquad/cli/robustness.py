@@ -18,14 +18,15 @@ def _cmd(args) -> int:
 
     rep = robustness(
         args.samples, steps=args.steps, size=args.size, push=args.push, terrain=args.terrain, seed=args.seed,
-        rate=args.rate, noise=args.noise, delay=args.delay, landing_depth=args.landing_depth, workers=args.workers,
+        rate=args.rate, noise=args.noise, delay=args.delay, landing_depth=args.landing_depth,
+        observer=args.observer, estimate=args.estimate, workers=args.workers,
         executor="serial" if args.workers == 0 else None,
         progress=lambda f, m: print(m, file=sys.stderr),
     )
     e, tq = rep["step_length_error_m"], rep["max_torque_Nm"]
     print(f"{rep['samples']} samples of {args.steps} steps, size +-{100 * args.size:g} % (lengths +-"
           f"{20 * args.size:g} %), push +-{args.push} N s, terrain std {1e3 * args.terrain:.1f} mm, "
-          f"landing aim {1e3 * args.landing_depth:g} mm")
+          f"landing aim {1e3 * args.landing_depth:g} mm, observer {args.observer:g} /s")
     print(f"success rate {100 * rep['success_rate']:.0f} %; statuses {rep['statuses']}; "
           f"mean steps {rep['mean_steps']:.2f}; "
           f"reached the first touchdown: {100 * rep['first_touchdown_rate']:.0f} %")
@@ -56,6 +57,9 @@ def register_cli(sub) -> None:
     p.add_argument("--delay", action="store_true", help="one-sample measurement delay")
     p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=0.0,
                    help="the walk's landing aim below the ground [m] (default 0: the gait's touchdown)")
+    p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
+                   help="bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
+    p.add_argument("--estimate", action="store_true", help="feed the controller a model-based state estimate")
     p.add_argument("--workers", type=int, default=2, help="processes (0: in this process; default 2)")
     p.add_argument("--json", help="write the report as JSON to this file")
     p.set_defaults(func=_cmd)

@@ -44,13 +44,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
-from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push
+from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push, Recorder
+from semiquad.engine.sensing import Sensors
 from semiquad.engine.start import start_state
+from semiquad.model.floating import Contact
 from semiquad.model.mjcf_floating import ContactSettings
 from semiquad.model.params import RobotParams
 from semiquad.progress import Progress, cancelled, report
 from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
+from semiquad.walk.disturbance_observer import DisturbanceObserver
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
@@ -58,6 +61,7 @@ from semiquad.walk.missed_landing import MissedLanding
 from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.stance import joint_torques, stance_floats
+from semiquad.walk.state_estimator import StateEstimator
 
 log = logging.getLogger(__name__)
 
@@ -80,8 +84,12 @@ class _Walker:
     """The phase machine of one MuJoCo walk (module docstring)."""
 
     def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
-                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float, velocity_noise: float, unbias: bool):
+                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float, velocity_noise: float, unbias: bool,
+                 observer: float):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
+        self.observer_bandwidth, self.observed_at = observer, -1.0
+        self.obs: DisturbanceObserver | None = None
+        self.since = np.zeros(4)  # the joint torques applied from the previous measurement to this one
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
         self.tracker: LeadInTracker | None = None
@@ -89,7 +97,7 @@ class _Walker:
         self.steps: list[MujocoStep] = []
         self.n = 0
         self.touchdowns = 0  # touchdowns reached (a step whose double support failed counts too)
-        self.rec: dict[str, list] = {k: [] for k in ("t", "X", "u", "Fh", "Ff", "ph")}
+        self.rec = Recorder()
         self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
         tau = plant.tau_max
         self.tau_sat = None if tau is None else (tau - 1e-12).tolist()  # a torque this large is saturated
@@ -118,6 +126,7 @@ class _Walker:
         self.x_perp = np.zeros(2 * p.robot.n - 1)
         self.speed_var = theta_speed_variance(self.stance, self.velocity_noise) if self.unbias else 0.0
         self.miss: MissedLanding | None = None
+        self.obs = None
 
     def start_double(self, t: float, meas: Measurement) -> None:
         p, m = self.plan, self.plan.model
@@ -145,6 +154,10 @@ class _Walker:
         self.t_ds_end = t + p.ds_duration + p.ds_settle
         self.anchor = self.plant.feet_rolling()
 
+    def contact_mode(self) -> Contact:
+        """The feet the plant stands on now, as the controller sees it."""
+        return self.stance if self.phase == "SS" and self.lifted else "double"
+
     # --- one control sample -----------------------------------------------------------------------
 
     def torque(self, t: float, meas: Measurement) -> NDArray[np.float64]:
@@ -165,6 +178,10 @@ class _Walker:
         ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
+        if self.observer_bandwidth > 0 and self.lifted and self.observed_at != t:  # disturbance_observer
+            self.observed_at = t
+            self.obs = self.obs or DisturbanceObserver(orb.robot, self.observer_bandwidth, self.dt)
+            self.obs.observe(q, dq, joint_torques(self.since, self.stance))
         dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
         aim = p.landing(k)
         qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
@@ -176,6 +193,8 @@ class _Walker:
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:
             u = np.asarray(u) + self.miss.reach.servo(x)
+        if self.obs is not None and self.lifted:
+            u = np.asarray(u) + self.obs.compensation(orb.cs)
         if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1
             self.switches.append(t)
@@ -212,7 +231,7 @@ class _Walker:
         self.start_double(t, meas)
 
     def observe(self, t: float, meas: Measurement, u: NDArray[np.float64]) -> None:
-        """Per-sample checks on the true state and the step's statistics."""
+        """Per-sample checks on the true state and the step's statistics; u: the applied torques."""
         pl = self.plant
         why = pl.unstable()
         if why is not None or max(map(abs, pl.data.qvel.tolist())) > MAX_SPEED:
@@ -265,6 +284,8 @@ def walk_mujoco(
     warm_starts: dict[int, NDArray[np.float64]] | None = None,
     lead_in: float = LEAD_IN,
     unbias_speed: bool | None = None,
+    observer: float = 0.0,
+    estimate: bool = False,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -280,6 +301,11 @@ def walk_mujoco(
             off dtheta^2 (:mod:`semiquad.walk.noisy_speed`); None: unless the plan aims its landings
             (``plan.landing_depth`` > 0: an aimed foot lands before the turning point, and the
             unbiased energy made it slip at noise 3e-4 with the delay, docs/mujoco.md).
+        estimate: feed the controller the :class:`~semiquad.walk.state_estimator.StateEstimator`'s
+            estimate of X, dX (told the noise levels; the delay compensated) instead of the measurement.
+        observer: bandwidth [1/s] of the single supports' disturbance observer
+            (:mod:`semiquad.walk.disturbance_observer`: the torque that cancels the y'' the model
+            leaves on a mismatched robot, estimated from the measured velocities); 0: none.
         seed: seeds the noise.
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].
@@ -294,10 +320,12 @@ def walk_mujoco(
             simulated time: the walk ends with status 'cancelled' and the steps so far.
 
     Raises:
-        EngineError: a rate the timestep does not divide, steps < 1.
+        EngineError: a rate the timestep does not divide, steps < 1, observer < 0.
     """
     if int(steps) != steps or steps < 1:
         raise EngineError(f"steps: expected a whole number >= 1, found {steps!r}")
+    if not (observer >= 0 and math.isfinite(observer)):
+        raise EngineError(f"observer: expected a bandwidth >= 0 [1/s] (0: none), found {observer!r}")
     params = robot_mismatch or plan.robot.params
     plant = MujocoPlant(params, mu=plan.mu, contact=contact, terrain=terrain)
     dt = 1.0 / float(rate)
@@ -306,14 +334,15 @@ def walk_mujoco(
         raise EngineError(f"rate: expected a rate whose period is a multiple of the {plant.timestep:g} s "
                           f"timestep, found {rate!r} Hz")
     vnoise = 10.0 * noise if velocity_noise is None else float(velocity_noise)
-    unbias_speed = plan.landing_depth == 0 if unbias_speed is None else bool(unbias_speed)
+    unbias_speed = plan.landing_depth == 0 and not estimate if unbias_speed is None else bool(unbias_speed)
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)
     w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts,
-                lead_in, vnoise, unbias_speed)
+                lead_in, vnoise, unbias_speed, float(observer))
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
                     seed=int(seed), lead_in=float(lead_in), unbias_speed=bool(unbias_speed),
+                    observer=float(observer), estimate=bool(estimate),
                     mismatch=robot_mismatch is not None, terrain=terrain is not None,
                     push=None if push is None else [push.t, push.impulse], timestep=plant.timestep)
     every = max(1, round(record_dt / dt))
@@ -321,7 +350,8 @@ def walk_mujoco(
     wall = time.perf_counter()
     meas = plant.measure(rng, noise, vnoise)
     w.start_single(0.0, meas)
-    prev = meas
+    est = StateEstimator(plan.model, dt, noise=max(noise, 1e-6), velocity_noise=max(vnoise, 1e-5)) if estimate else None
+    sensors = Sensors(plant, rng, noise, vnoise, delay, est, meas)
     i = 0
     report(progress, 0.0, f"step 1 of {steps}")
     clock = time.perf_counter
@@ -331,24 +361,19 @@ def walk_mujoco(
     try:
         while True:
             t = i * dt
-            now = plant.measure(rng, noise, vnoise)
-            seen = prev if delay else now
-            prev = now
+            now, seen = sensors.sample(w.contact_mode())
+            w.since = sensors.since()
             n_before = w.n
             u = w.torque(t, seen)
             if w.n != n_before:
                 report(progress, w.n / steps, f"step {w.n + 1} of {steps}")
             f = push.impulse / PUSH_DURATION if push is not None and push.t <= t < push.t + PUSH_DURATION else 0.0
             u = plant.advance(u, dt, f)
+            sensors.applied(u)
             w.observe(t, now, u)
             if i % every == 0:
-                r = w.rec
-                r["t"].append(t)
-                r["X"].append(plant.state()[0])
-                r["u"].append(u)
-                r["Fh"].append(now.F_hind)
-                r["Ff"].append(now.F_front)
-                r["ph"].append("DS" if w.phase == "DS" else f"SS {plan.gait.segments[w.segs[w.j]].label}")
+                w.rec.add(t, plant.state()[0], u, now.F_hind, now.F_front,
+                          "DS" if w.phase == "DS" else f"SS {plan.gait.segments[w.segs[w.j]].label}")
             i += 1
             ds = w.phase == "DS"
             now_wall = clock()
@@ -363,12 +388,9 @@ def walk_mujoco(
     if status == "ok":
         report(progress, 1.0, reason)
     log.info("MuJoCo walk: %s (%s), %d steps, %.1f s simulated in %.1f s", status, reason, len(w.steps), i * dt, wall)
-    r = w.rec
     return MujocoWalkResult(
         steps=tuple(w.steps), status=status, reason=reason,  # type: ignore[arg-type]
-        t=np.array(r["t"]), X=np.array(r["X"]).reshape(-1, 7), u=np.array(r["u"]).reshape(-1, 4),
-        F_hind=np.array(r["Fh"]).reshape(-1, 2), F_front=np.array(r["Ff"]).reshape(-1, 2),
-        phase=np.array(r["ph"], dtype=str), sim_time=i * dt, wall_time=wall, settings=settings,
+        **w.rec.arrays(), sim_time=i * dt, wall_time=wall, settings=settings,
         touchdowns=w.touchdowns, timing={
             "single_support_sim": count[0] * dt, "single_support_wall": spent[0],
             "double_support_sim": count[1] * dt, "double_support_wall": spent[1] - w.plan_wall,

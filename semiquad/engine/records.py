@@ -124,3 +124,23 @@ class MujocoWalkResult:
                 for r in self.steps
             ],
         }
+
+
+class Recorder:
+    """The time series of a MuJoCo walk, one row per kept sample (the fields of :class:`MujocoWalkResult`)."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list] = {k: [] for k in ("t", "X", "u", "Fh", "Ff", "ph")}
+
+    def add(self, t: float, X: NDArray[np.float64], u: NDArray[np.float64], F_hind: NDArray[np.float64],
+            F_front: NDArray[np.float64], phase: str) -> None:
+        r = self.rows
+        for k, v in (("t", t), ("X", X), ("u", u), ("Fh", F_hind), ("Ff", F_front), ("ph", phase)):
+            r[k].append(v)
+
+    def arrays(self) -> dict[str, NDArray]:
+        """t, X, u, F_hind, F_front, phase as arrays (keyword arguments of MujocoWalkResult)."""
+        r = self.rows
+        return dict(t=np.array(r["t"]), X=np.array(r["X"]).reshape(-1, 7), u=np.array(r["u"]).reshape(-1, 4),
+                    F_hind=np.array(r["Fh"]).reshape(-1, 2), F_front=np.array(r["Ff"]).reshape(-1, 2),
+                    phase=np.array(r["ph"], dtype=str))

@@ -90,7 +90,7 @@ _PLAN: dict[str, Any] = {}
 
 
 def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
-               landing_depth: float = 0.0) -> dict[str, Any]:
+               landing_depth: float = 0.0, observer: float = 0.0, estimate: bool = False) -> dict[str, Any]:
     """Walk one sample in this process (the walk designed once per process and landing aim,
     :func:`semiquad.walk.design_walk`); a JSON-ready row."""
     from semiquad.blas import single_threaded_blas
@@ -103,7 +103,8 @@ def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
         plan = _PLAN[key]
         params = perturbed_params(plan.robot.params, s)
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
-                        push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0)
+                        push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0,
+                        observer=observer, estimate=estimate)
     return {
         "sample": s._asdict(), "status": r.status, "reason": r.reason, "steps": len(r.steps),
         "touchdowns": r.touchdowns,
@@ -125,6 +126,8 @@ def robustness(
     noise: float = 0.0,
     delay: bool = False,
     landing_depth: float = 0.0,
+    observer: float = 0.0,
+    estimate: bool = False,
     executor: Any = None,
     workers: int | None = None,
     progress: Progress | None = None,
@@ -134,8 +137,10 @@ def robustness(
     errors [m], torques [N m], the five worst samples with their parameters, and the rows.
 
     ``landing_depth`` [m]: the walk's landing aim (:mod:`semiquad.walk.landing`; 0: the gait's
-    touchdown). ``progress(fraction, message)`` as samples finish; ``cancel`` stops submitting and
-    returns what finished (``complete`` False).
+    touchdown). ``observer`` [1/s]: the single supports' disturbance observer's bandwidth
+    (:mod:`semiquad.walk.disturbance_observer`; 0: none); ``estimate``: the controller is fed the
+    :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate. ``progress(fraction, message)``
+    as samples finish; ``cancel`` stops submitting and returns what finished (``complete`` False).
 
     Raises:
         EngineError: n < 1 or an executor without ``submit``.
@@ -143,7 +148,7 @@ def robustness(
     if int(n) != n or n < 1:
         raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
     samples = draw_samples(int(n), size=size, push=push, terrain=terrain, seed=seed)
-    args = (steps, rate, noise, delay, float(landing_depth))
+    args = (steps, rate, noise, delay, float(landing_depth), float(observer), bool(estimate))
     rows: list[dict[str, Any]] = []
 
     def keep(i: int, row: dict[str, Any]) -> None:
@@ -153,7 +158,7 @@ def robustness(
     complete = run_tasks(run_sample, [(s, *args) for s in samples], keep, executor=executor, workers=workers,
                          cancel=cancel, error=EngineError)
     settings = dict(n=n, steps=steps, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise,
-                    delay=delay, landing_depth=float(landing_depth))
+                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=bool(estimate))
     return summarize(rows, steps=steps, settings=settings, complete=complete)
 
 

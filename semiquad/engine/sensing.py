@@ -1,0 +1,55 @@
+"""What the walk's controller is given each control sample: the plant's sensors, possibly late and filtered.
+
+:class:`Sensors` takes the measurement (:meth:`MujocoPlant.measure`: X, dX with optional white
+noise, the feet's contact forces), hands the controller the previous sample's with ``delay``, and
+with a :class:`~semiquad.walk.state_estimator.StateEstimator` replaces X, dX by its estimate (the
+delay compensated by the model). The contact forces are passed on as measured.
+
+Units: t [s], lengths [m], angles [rad], torques [N m].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from semiquad.engine.mujoco_plant import Measurement, MujocoPlant
+from semiquad.model.floating import Contact
+from semiquad.walk.state_estimator import StateEstimator
+
+
+class Sensors:
+    """The controller's view of the plant (module doc); :meth:`sample` once per control period, then
+    :meth:`applied` with the torques the plant applied over it."""
+
+    def __init__(self, plant: MujocoPlant, rng: np.random.Generator, noise: float, velocity_noise: float,
+                 delay: bool, estimator: StateEstimator | None, first: Measurement):
+        self.plant, self.rng, self.noise, self.velocity_noise = plant, rng, noise, velocity_noise
+        self.delay, self.estimator = delay, estimator
+        self.prev = first
+        self.torques: list[NDArray[np.float64] | None] = [None, None]  # applied over the last two periods
+
+    def sample(self, contact: Contact) -> tuple[Measurement, Measurement]:
+        """(now, seen): the sensors at this instant, and what the controller is given; ``contact``:
+        the contact mode of the estimator's model ('hind', 'front', 'double')."""
+        now = self.plant.measure(self.rng, self.noise, self.velocity_noise)
+        seen = self.prev if self.delay else now
+        self.prev = now
+        est = self.estimator
+        if est is None:
+            return now, seen
+        zero = np.zeros(4)
+        t0, t1 = (u if u is not None else zero for u in self.torques)
+        if self.delay:  # seen is the previous instant's: t0 led to it, t1 has acted since
+            X, dX = est.update(seen.X, seen.dX, t0, contact, ahead=None if self.torques[1] is None else t1)
+        else:
+            X, dX = est.update(seen.X, seen.dX, t1, contact)
+        return now, seen._replace(X=X, dX=dX)
+
+    def since(self) -> NDArray[np.float64]:
+        """The joint torques (4,) [N m] the plant applied from the previous seen instant to this one."""
+        u = self.torques[0] if self.delay else self.torques[1]
+        return np.zeros(4) if u is None else u
+
+    def applied(self, u: NDArray[np.float64]) -> None:
+        self.torques = [self.torques[1], u]

@@ -1,0 +1,120 @@
+"""The model-based state estimator of a walk fed by noisy, delayed sensors (semiquad.walk.state_estimator)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+from semiquad.engine import walk_mujoco
+from semiquad.engine.start import start_state
+from semiquad.walk import design_walk
+from semiquad.walk.state_estimator import EstimatorError, StateEstimator
+
+DT = 1e-3
+MODE = "hind"  # the synthetic runs stand on the hind foot
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return design_walk()
+
+
+def _holding_torque(model, X, dX):
+    """The torque (4,) that comes closest to rest at (X, dX) on the stance foot (least squares of
+    ddX(u) = ddX(0) + A u = 0; the unactuated ankle still tips, slowly)."""
+    a0 = model.solve(X, dX, np.zeros(4), MODE).ddX
+    A = np.column_stack([model.solve(X, dX, e, MODE).ddX - a0 for e in np.eye(4)])
+    return -np.linalg.lstsq(A, a0, rcond=None)[0]
+
+
+def _truth(model, X, dX, u, bias, steps):
+    """States k = 0..steps of the discretized model (the filter's own) with a constant acceleration error."""
+    Xs, dXs = [X], [dX]
+    for _ in range(steps):
+        a = model.solve(X, dX, u, MODE).ddX + bias
+        X, dX = X + DT * dX + 0.5 * DT * DT * a, dX + DT * a
+        Xs.append(X)
+        dXs.append(dX)
+    return np.array(Xs), np.array(dXs)
+
+
+def test_the_covariance_settles_on_the_steady_state_kalman_filters(plan):
+    """The filter's 3 x 3 covariance recursion (one prediction, one update per sample) converges to the
+    posterior of scipy's discrete algebraic Riccati solution for the same F, Q, H, R."""
+    est = StateEstimator(plan.model, DT, noise=1e-3, velocity_noise=1e-2)
+    X, dX = start_state(plan, plan.robot.params)
+    for _ in range(4000):
+        est.update(X, dX, np.zeros(4), "hind")
+    H = np.hstack([np.eye(2), np.zeros((2, 1))])
+    Pp = solve_discrete_are(est.F.T, H.T, est.Q["single"], est.R)
+    P = Pp - Pp @ H.T @ np.linalg.solve(H @ Pp @ H.T + est.R, H @ Pp)
+    assert np.allclose(est.P, P, rtol=1e-6, atol=1e-18)
+
+
+def test_on_the_models_own_motion_it_removes_most_of_the_noise_and_learns_the_bias(plan):
+    """The robot on its stance foot under a fixed torque (1.5 s) with a constant acceleration error of
+    0.2 rad/s^2 on each coordinate: after 0.8 s the estimate's errors are a fraction of the sensors'
+    noise (measured: X 8e-5 against 1e-3, dX 3.7e-3 against 1e-2), and by the end the filter has
+    learned the bias (measured 0.095-0.21 per coordinate, 0.18 on average)."""
+    model = plan.model
+    X0, dX0 = start_state(plan, plan.robot.params)
+    u = _holding_torque(model, X0, dX0)
+    bias = np.full(7, 0.2)
+    Xs, dXs = _truth(model, X0, dX0, u, bias, 1500)
+    rng = np.random.default_rng(3)
+    est = StateEstimator(model, DT, noise=1e-3, velocity_noise=1e-2)
+    ex, ev = [], []
+    for k in range(len(Xs)):
+        X, dX = est.update(Xs[k] + rng.normal(0, 1e-3, 7), dXs[k] + rng.normal(0, 1e-2, 7), u, MODE)
+        if k >= 800:
+            ex.append(X - Xs[k])
+            ev.append(dX - dXs[k])
+    assert np.std(ex) < 0.25e-3 and np.std(ev) < 0.5e-2
+    assert np.abs(np.mean(ex)) < 1e-4 and np.abs(np.mean(ev)) < 1e-3
+    assert abs(np.mean(est.bias) - 0.2) < 0.04 and np.all(est.bias > 0.08) and np.all(est.bias < 0.3)
+
+
+def test_with_a_delay_the_estimate_is_carried_to_the_present(plan):
+    """Fed the previous sample's measurement and the torque applied since, the estimate follows the
+    present state; without the torque since (ahead=None) it lags by a sample, dX by ~ h a."""
+    model = plan.model
+    X0, dX0 = start_state(plan, plan.robot.params)
+    Xs, dXs = _truth(model, X0, dX0, np.zeros(4), np.zeros(7), 600)
+    rng = np.random.default_rng(4)
+    est = StateEstimator(model, DT, noise=1e-4, velocity_noise=1e-3)
+    lag = StateEstimator(model, DT, noise=1e-4, velocity_noise=1e-3)
+    now, late = [], []
+    for k in range(1, len(Xs)):
+        zx, zv = Xs[k - 1] + rng.normal(0, 1e-4, 7), dXs[k - 1] + rng.normal(0, 1e-3, 7)
+        _, dX = est.update(zx, zv, np.zeros(4), MODE, ahead=np.zeros(4))
+        _, dXl = lag.update(zx, zv, np.zeros(4), MODE)
+        if k >= 300:
+            now.append(dX - dXs[k])
+            late.append(dXl - dXs[k])
+    assert np.abs(np.mean(now, axis=0)).max() < 0.3 * np.abs(np.mean(late, axis=0)).max()
+
+
+def test_bad_settings_are_refused(plan):
+    for kw in (dict(noise=0.0), dict(velocity_noise=-1.0), dict(accel_noise=float("nan")), dict(bias_noise=0.0)):
+        args = dict(noise=1e-3, velocity_noise=1e-2) | kw
+        with pytest.raises(EstimatorError):
+            StateEstimator(plan.model, DT, **args)
+    with pytest.raises(EstimatorError):
+        StateEstimator(plan.model, 0.0, noise=1e-3, velocity_noise=1e-2)
+
+
+def test_in_mujoco_with_noise_1e3_and_the_delay_the_estimate_makes_the_walk_go_on(plan):
+    """Noise 1e-3 rad (1e-2 rad/s) with the one-sample delay and the 1 mm landing aim: fed the raw
+    measurement the walk falls in its first two steps (seeds 0 and 1, measured: step 1 at 10.0 s, step 0
+    at 2.4 s); fed the estimate it walks 6 steps on both (measured: 20 steps on 5 of 6 seeds,
+    docs/mujoco.md "Session 7")."""
+    aimed = design_walk(landing_depth=0.001)
+    for seed in (0, 1):
+        raw = walk_mujoco(aimed, 6, noise=1e-3, delay=True, seed=seed, record_dt=1.0)
+        est = walk_mujoco(aimed, 6, noise=1e-3, delay=True, seed=seed, estimate=True, record_dt=1.0)
+        assert raw.status == "fell" and len(raw.steps) <= 1, (seed, raw.reason)
+        assert est.status == "ok" and len(est.steps) == 6, (seed, est.reason)
+        assert est.settings["estimate"] is True and raw.settings["estimate"] is False
+        for s in est.steps:
+            assert abs(s.step_length - s.nominal_step_length) < 4e-3, (seed, s.index)

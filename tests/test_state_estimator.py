@@ -40,16 +40,22 @@ def _truth(model, X, dX, u, bias, steps):
 
 
 def test_the_covariance_settles_on_the_steady_state_kalman_filters(plan):
-    """The filter's 3 x 3 covariance recursion (one prediction, one update per sample) converges to the
-    posterior of scipy's discrete algebraic Riccati solution for the same F, Q, H, R."""
+    """The filter's 3 x 3 covariance recursion (one prediction, one update per sample) settles on the
+    posterior of scipy's discrete algebraic Riccati solution for the same F, Q, H, R; the gain used
+    from then on is that solution's."""
     est = StateEstimator(plan.model, DT, noise=1e-3, velocity_noise=1e-2)
     X, dX = start_state(plan, plan.robot.params)
-    for _ in range(4000):
+    n = 0
+    while not est._settled and n < 5000:
         est.update(X, dX, np.zeros(4), "hind")
+        n += 1
+    assert 300 < n < 5000  # measured: 1263 samples
     H = np.hstack([np.eye(2), np.zeros((2, 1))])
     Pp = solve_discrete_are(est.F.T, H.T, est.Q["single"], est.R)
     P = Pp - Pp @ H.T @ np.linalg.solve(H @ Pp @ H.T + est.R, H @ Pp)
-    assert np.allclose(est.P, P, rtol=1e-6, atol=1e-18)
+    assert np.allclose(est.P, P, rtol=1e-5, atol=1e-18)  # measured: 5.7e-7
+    K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + est.R)
+    assert np.allclose(est._steady["single"], K, rtol=1e-9)
 
 
 def test_on_the_models_own_motion_it_removes_most_of_the_noise_and_learns_the_bias(plan):

@@ -12,6 +12,11 @@ the model's acceleration error per sample (std :data:`ACCEL_NOISE` in a single s
 :data:`BIAS_NOISE`). The sensors give X_i and dX_i with white noise of std ``noise`` and
 ``velocity_noise``. A Kalman filter on that model (one 3 x 3 covariance: the coordinates share the
 noise levels) averages the noise over the time the model predicts well, not over one sample.
+From the start (or a :meth:`reset`) the covariance is propagated until it has settled (a sample
+changes each entry by less than :data:`SETTLED`); from then on each contact mode uses its
+steady-state gain (the discrete algebraic Riccati equation's, computed once), which halves the
+filter's cost. A double support's covariance would take ~7 s to settle (its bias entries), longer
+than the phase.
 
 With a one-sample delay the estimate of the measured instant is carried one period further by the
 same model with the torque applied since (the delay's compensation).
@@ -23,7 +28,7 @@ did not walk more steps in MuJoCo than filtering through it (docs/mujoco.md, "Se
 Why: the shipped gait's first single support runs 15 mrad of theta, and theta sums three measured
 angles, so noise 1e-3 rad is 11 % of that range at every sample. Measured in MuJoCo (noise 1e-3 rad,
 1e-2 rad/s, the delay, one step, seed 0): the estimate's theta error is 1.5e-4 rad (raw 1.7e-3) and
-its dtheta error 2.7e-3 rad/s (raw 1.7e-2) in the single support.
+its dtheta error 2.5e-3 rad/s (raw 1.7e-2) in the single support.
 
 Units: t [s], lengths [m], angles [rad], speeds [m/s, rad/s], torques [N m].
 """
@@ -35,6 +40,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
+from scipy.linalg import solve_discrete_are
 
 from semiquad.errors import SemiQuadError
 from semiquad.model.floating import Contact, FloatingModel
@@ -42,6 +48,7 @@ from semiquad.model.floating import Contact, FloatingModel
 ACCEL_NOISE = 0.05  # [rad/s^2, m/s^2 per sample]: the model's acceleration error in a single support
 DOUBLE_ACCEL_NOISE = 1.0  # and in a double support (the compliant contacts' squeeze, docs/mujoco.md)
 BIAS_NOISE = 0.03  # [rad/s^2 per s^0.5]: the random walk of the acceleration error the filter learns
+SETTLED = 1e-9  # the covariance has settled when a sample changes it by less than this (relative)
 
 
 class EstimatorError(SemiQuadError, ValueError):
@@ -80,6 +87,11 @@ class StateEstimator:
         G = np.array([0.5 * h * h, h, 0.0])
         self.Q = {c: a * a * np.outer(G, G) + np.diag([0.0, 0.0, float(bias_noise) ** 2 * h])
                   for c, a in (("single", float(accel_noise)), ("double", float(double_accel_noise)))}
+        H = np.hstack([np.eye(2), np.zeros((2, 1))])
+        self._steady: dict[str, list[list[float]]] = {}
+        for c, Q in self.Q.items():  # the steady-state Kalman gain of each mode (a priori DARE solution)
+            Pp = solve_discrete_are(self.F.T, H.T, Q, self.R)
+            self._steady[c] = (Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + self.R)).tolist()
         self.X: NDArray[np.float64] | None = None
         self.dX = np.zeros(7)
         self.bias = np.zeros(7)
@@ -88,6 +100,7 @@ class StateEstimator:
     def reset(self) -> None:
         """Trust the next measurements as the sensors' own (the start; an unmodelled jump)."""
         self.P = np.diag([self.R[0, 0], self.R[1, 1], 0.0])
+        self._settled = False  # once the covariance has settled, the modes' steady-state gains are used
 
     def _predict(self, X: NDArray[np.float64], dX: NDArray[np.float64], u: npt.ArrayLike,
                  contact: Contact) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -107,11 +120,16 @@ class StateEstimator:
             self.X, self.dX = zx.copy(), zv.copy()
         else:
             xp, vp = self._predict(self.X, self.dX, applied, contact)
-            M = self.F @ self.P @ self.F.T + self.Q["double" if contact == "double" else "single"]
-            K = M[:, :2] @ np.linalg.inv(M[:2, :2] + self.R)  # H = [I_2, 0]
-            self.P = M - K @ M[:2, :]
+            mode = "double" if contact == "double" else "single"
+            if self._settled:
+                k = self._steady[mode]
+            else:
+                M = self.F @ self.P @ self.F.T + self.Q[mode]
+                K = M[:, :2] @ np.linalg.inv(M[:2, :2] + self.R)  # H = [I_2, 0]
+                P = M - K @ M[:2, :]
+                self._settled = bool(np.all(np.abs(P - self.P) <= SETTLED * np.abs(P)))
+                self.P, k = P, K.tolist()
             ex, ev = zx - xp, zv - vp
-            k = K.tolist()
             self.X = xp + k[0][0] * ex + k[0][1] * ev
             self.dX = vp + k[1][0] * ex + k[1][1] * ev
             self.bias = self.bias + k[2][0] * ex + k[2][1] * ev

@@ -25,6 +25,10 @@ def test_the_offset_is_a_smooth_step_over_the_second_half():
         assert aim.offset(th, -0.3)[1] == pytest.approx(slope * -0.3, rel=1e-6)
     q, dq = aim.shift([2.82, 0.1, 0.2, 0.3, 0.4], [-0.1, 0, 0, 0, 0])
     assert q[-1] == pytest.approx(0.4 - 0.005) and q[:4].tolist() == [2.82, 0.1, 0.2, 0.3]
+    two = LandingAim(theta_a=2.85, theta_e=2.79, delta=0.01, delta_prev=-0.004)  # q_{n-1} in proportion
+    q, dq = two.shift([2.82, 0.1, 0.2, 0.3, 0.4], [-0.1, 0, 0, 0, 0])
+    assert q[-1] == pytest.approx(0.4 - 0.005) and q[-2] == pytest.approx(0.3 + 0.002)
+    assert dq[-2] == pytest.approx(-0.4 * dq[-1]) and q[:3].tolist() == [2.82, 0.1, 0.2]
 
 
 def test_the_aim_puts_the_foot_depth_below_the_ground_at_the_turning_point(plan):
@@ -35,8 +39,31 @@ def test_the_aim_puts_the_foot_depth_below_the_ground_at_the_turning_point(plan)
         q = seg.profile.q[-1].copy()
         h0 = seg.robot.joint_positions(q)[-1, 1]
         q[-1] += aim.delta
+        assert aim.delta_prev == 0.0
         assert seg.robot.joint_positions(q)[-1, 1] - h0 == pytest.approx(-0.002, rel=0.02)
         assert (aim.theta_e - aim.theta_a) * (seg.swing.theta_end - seg.swing.theta0) > 0
+
+
+def test_the_vertical_aim_puts_the_foot_straight_below_where_it_turned(plan):
+    """To first order the swing foot of the pose shifted on q_{n-1} and q_n is `depth` straight below
+    where it turned (both steps' last segments): checked on a 10 um aim by the exact kinematics
+    (second-order remainder 1e-3 of it); the 1 mm aim's foot goes 0.95-1.0 mm down, < 0.1 mm sideways."""
+    for ks in plan.steps:
+        seg = plan.gait.segments[ks[-1]]
+        for depth, tol in ((1e-5, 1e-8), (1e-3, 5e-5)):
+            aim = landing_aim(seg, depth, "vertical")
+            q = seg.profile.q[-1].copy()
+            p0 = seg.robot.joint_positions(q)[-1]
+            q[-1] += aim.delta
+            q[-2] += aim.delta_prev
+            p1 = seg.robot.joint_positions(q)[-1]
+            assert p1[1] - p0[1] == pytest.approx(-depth, abs=tol)
+            assert abs(p1[0] - p0[0]) < 2 * tol
+    vertical = design_walk(landing_depth=0.001, landing_direction="vertical")
+    k = vertical.steps[0][-1]
+    assert vertical.landing(k).delta_prev != 0.0 and vertical.landing_direction == "vertical"
+    with pytest.raises(LandingError):
+        landing_aim(plan.gait.segments[k], 0.001, "sideways")  # type: ignore[arg-type]
 
 
 def test_only_the_last_segment_of_a_step_aims(plan):

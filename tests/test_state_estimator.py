@@ -111,15 +111,14 @@ def test_bad_settings_are_refused(plan):
 
 
 def test_in_mujoco_with_noise_1e3_and_the_delay_the_estimate_makes_the_walk_go_on(plan):
-    """Noise 1e-3 rad (1e-2 rad/s) with the one-sample delay and the 1 mm landing aim: fed the raw
-    measurement the walk falls in its first two steps (seeds 0 and 1, measured: step 1 at 10.0 s, step 0
-    at 2.4 s); fed the estimate it walks 6 steps on both (measured: 20 steps on 5 of 6 seeds,
-    docs/mujoco.md "Session 7")."""
-    aimed = design_walk(landing_depth=0.001)
+    """Noise 1e-3 rad (1e-2 rad/s) with the one-sample delay and the 1 mm vertical landing aim: fed the
+    raw measurement the walk falls in its first two steps on seeds 0 and 1; fed the estimate it walks 6
+    steps on both (measured: 20 steps on 10 of 12 seeds, docs/mujoco.md "Session 7")."""
+    aimed = design_walk(landing_depth=0.001, landing_direction="vertical")
     for seed in (0, 1):
         raw = walk_mujoco(aimed, 6, noise=1e-3, delay=True, seed=seed, record_dt=1.0)
         est = walk_mujoco(aimed, 6, noise=1e-3, delay=True, seed=seed, estimate=True, record_dt=1.0)
-        assert raw.status == "fell" and len(raw.steps) <= 1, (seed, raw.reason)
+        assert raw.status in ("fell", "slipped") and len(raw.steps) <= 1, (seed, raw.reason)
         assert est.status == "ok" and len(est.steps) == 6, (seed, est.reason)
         assert est.settings["estimate"] is True and raw.settings["estimate"] is False
         for s in est.steps:

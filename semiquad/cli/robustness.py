@@ -19,7 +19,7 @@ def _cmd(args) -> int:
     rep = robustness(
         args.samples, steps=args.steps, size=args.size, push=args.push, terrain=args.terrain, seed=args.seed,
         rate=args.rate, noise=args.noise, delay=args.delay, landing_depth=args.landing_depth,
-        observer=args.observer, estimate=args.estimate, workers=args.workers,
+        landing_direction=args.landing_aim, observer=args.observer, estimate=args.estimate, workers=args.workers,
         executor="serial" if args.workers == 0 else None,
         progress=lambda f, m: print(m, file=sys.stderr),
     )
@@ -59,6 +59,8 @@ def register_cli(sub) -> None:
                    help="the walk's landing aim below the ground [m] (default 0: the gait's touchdown)")
     p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
                    help="bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
+    p.add_argument("--landing-aim", choices=["knee", "vertical"], default="knee",
+                   help="the landing aim by the swing knee alone (default) or hip and knee, straight down")
     p.add_argument("--estimate", action="store_true", help="feed the controller a model-based state estimate")
     p.add_argument("--workers", type=int, default=2, help="processes (0: in this process; default 2)")
     p.add_argument("--json", help="write the report as JSON to this file")

@@ -185,10 +185,11 @@ def _print(rep: dict) -> None:
 
 def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, delay: bool = False,
                   seed: int = 0, controller: str = "hybrid", lead_in: float | None = None,
-                  landing_depth: float = 0.0, observer: float = 0.0, estimate: bool = False, log=None) -> dict:
+                  landing_depth: float = 0.0, landing_direction: str = "knee", observer: float = 0.0,
+                  estimate: bool = False, log=None) -> dict:
     """The MuJoCo walk's numbers as a JSON-ready dict (:func:`semiquad.engine.walk_mujoco`); lead_in
     None: the engine's default (:data:`semiquad.engine.mujoco_walk.LEAD_IN`); landing_depth [m]: the
-    plan's landing aim (:mod:`semiquad.walk.landing`); observer [1/s]: the single supports' disturbance
+    plan's landing aim (:mod:`semiquad.walk.landing`) and its direction ('knee', 'vertical'); observer [1/s]: the single supports' disturbance
     observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`; 0: none); estimate: the controller
     is fed :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate."""
     from semiquad.engine import walk_mujoco
@@ -197,12 +198,13 @@ def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, 
 
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
-    plan = design_walk(controller=controller, landing_depth=landing_depth)  # type: ignore[arg-type]
+    plan = design_walk(controller=controller, landing_depth=landing_depth,  # type: ignore[arg-type]
+                       landing_direction=landing_direction)  # type: ignore[arg-type]
     res = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=seed,
                       lead_in=LEAD_IN if lead_in is None else lead_in, observer=observer, estimate=estimate,
                       progress=lambda f, msg: say(f"mujoco: {msg}"))
     out = {"engine": "mujoco", "controller": controller, "steps_asked": steps, "landing_depth": landing_depth,
-           "observer": observer, "estimate": estimate,
+           "landing_direction": landing_direction, "observer": observer, "estimate": estimate,
            **res.to_dict()}
     return out
 
@@ -224,7 +226,7 @@ def _cmd_walk(args) -> int:
     if args.engine == "mujoco":
         rep = mujoco_report(steps=args.steps, rate=args.rate, noise=args.noise, delay=args.delay, seed=args.seed,
                             controller=args.controller, lead_in=args.lead_in, landing_depth=args.landing_depth,
-                            observer=args.observer, estimate=args.estimate, log=lambda m: print(m, file=sys.stderr))
+                            landing_direction=args.landing_aim, observer=args.observer, estimate=args.estimate, log=lambda m: print(m, file=sys.stderr))
         _print_mujoco(rep)
         if args.json:
             Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
@@ -266,6 +268,9 @@ def register_cli(sub) -> None:
                    help="aim each step's last segment's swing foot this far below the ground [m] (default 0)")
     p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
                    help="MuJoCo: bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
+    p.add_argument("--landing-aim", choices=["knee", "vertical"], default="knee",
+                   help="MuJoCo: how the landing aim lowers the foot: the swing knee alone (default) or hip and "
+                        "knee, straight down")
     p.add_argument("--estimate", action="store_true",
                    help="MuJoCo: feed the controller a model-based state estimate (a Kalman filter told the noise)")
     p.add_argument("--unlimited-torque", dest="saturate", action="store_false",

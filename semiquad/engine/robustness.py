@@ -90,16 +90,18 @@ _PLAN: dict[str, Any] = {}
 
 
 def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
-               landing_depth: float = 0.0, observer: float = 0.0, estimate: bool = False) -> dict[str, Any]:
+               landing_depth: float = 0.0, observer: float = 0.0, estimate: bool = False,
+               landing_direction: str = "knee") -> dict[str, Any]:
     """Walk one sample in this process (the walk designed once per process and landing aim,
     :func:`semiquad.walk.design_walk`); a JSON-ready row."""
     from semiquad.blas import single_threaded_blas
     from semiquad.walk.plan import design_walk
 
     with single_threaded_blas():
-        key = f"plan {float(landing_depth)!r}"
+        key = f"plan {float(landing_depth)!r} {landing_direction}"
         if key not in _PLAN:
-            _PLAN[key] = design_walk(landing_depth=float(landing_depth))
+            _PLAN[key] = design_walk(landing_depth=float(landing_depth),
+                                     landing_direction=landing_direction)  # type: ignore[arg-type]
         plan = _PLAN[key]
         params = perturbed_params(plan.robot.params, s)
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
@@ -128,6 +130,7 @@ def robustness(
     landing_depth: float = 0.0,
     observer: float = 0.0,
     estimate: bool = False,
+    landing_direction: str = "knee",
     executor: Any = None,
     workers: int | None = None,
     progress: Progress | None = None,
@@ -137,8 +140,9 @@ def robustness(
     errors [m], torques [N m], the five worst samples with their parameters, and the rows.
 
     ``landing_depth`` [m]: the walk's landing aim (:mod:`semiquad.walk.landing`; 0: the gait's
-    touchdown). ``observer`` [1/s]: the single supports' disturbance observer's bandwidth
-    (:mod:`semiquad.walk.disturbance_observer`; 0: none); ``estimate``: the controller is fed the
+    touchdown), ``landing_direction`` its direction ('knee', 'vertical'). ``observer`` [1/s]: the
+    single supports' disturbance observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`;
+    0: none); ``estimate``: the controller is fed the
     :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate. ``progress(fraction, message)``
     as samples finish; ``cancel`` stops submitting and returns what finished (``complete`` False).
 
@@ -148,7 +152,7 @@ def robustness(
     if int(n) != n or n < 1:
         raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
     samples = draw_samples(int(n), size=size, push=push, terrain=terrain, seed=seed)
-    args = (steps, rate, noise, delay, float(landing_depth), float(observer), bool(estimate))
+    args = (steps, rate, noise, delay, float(landing_depth), float(observer), bool(estimate), landing_direction)
     rows: list[dict[str, Any]] = []
 
     def keep(i: int, row: dict[str, Any]) -> None:
@@ -158,7 +162,8 @@ def robustness(
     complete = run_tasks(run_sample, [(s, *args) for s in samples], keep, executor=executor, workers=workers,
                          cancel=cancel, error=EngineError)
     settings = dict(n=n, steps=steps, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise,
-                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=bool(estimate))
+                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=bool(estimate),
+                    landing_direction=landing_direction)
     return summarize(rows, steps=steps, settings=settings, complete=complete)
 
 

@@ -26,7 +26,7 @@ from semiquad.vhc.gait import GaitResult, compute_gait, thesis_balanced_gait
 from semiquad.walk.cycle import GaitCycle, WalkError, gait_cycle
 from semiquad.walk.hybrid_controller import HybridGaitController, design_hybrid_controller
 from semiquad.walk.impact import ImpactModel
-from semiquad.walk.landing import LandingAim, landing_aim
+from semiquad.walk.landing import AimDirection, LandingAim, landing_aim
 from semiquad.walk.stance import Stance
 
 LANDING_DEPTH = 0.0  # [m]: the default landing aim of design_walk (semiquad.walk.landing)
@@ -51,7 +51,8 @@ class WalkPlan:
             plan_feasible_reconfiguration`); held_liftoff: the swing foot stays
             held until its normal force would turn negative; impact_model: 'rigid' or 'stop'.
         landing_depth: how far below the ground each step's last segment aims its swing foot [m]
-            (:mod:`semiquad.walk.landing`; 0: the gait's own grazing touchdown).
+            (:mod:`semiquad.walk.landing`; 0: the gait's own grazing touchdown); landing_direction:
+            'knee' (the swing knee alone) or 'vertical' (hip and knee, the foot straight down).
         ds_warm_starts: per gait step, lead-in coefficients the double-support plans before it start
             from (:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration`); empty by
             default. Walks copy it and never write it back (``simulate_walk(warm_starts=)``).
@@ -68,6 +69,7 @@ class WalkPlan:
     held_liftoff: bool = True
     impact_model: ImpactModel = "rigid"
     landing_depth: float = 0.0
+    landing_direction: AimDirection = "knee"
     _schedules: dict[int, GainSchedule | None] = field(
         init=False, repr=False, compare=False, default_factory=dict
     )
@@ -80,7 +82,7 @@ class WalkPlan:
         """Segment k's landing aim when it is its step's last and ``landing_depth`` > 0, else None."""
         if k not in self._aims:
             last = any(ks[-1] == k for ks in self.steps)
-            self._aims[k] = landing_aim(self.gait.segments[k], self.landing_depth) if (
+            self._aims[k] = landing_aim(self.gait.segments[k], self.landing_depth, self.landing_direction) if (
                 last and self.landing_depth > 0) else None
         return self._aims[k]
 
@@ -147,6 +149,7 @@ def design_walk(
     w_dy: float = 10.0,
     controller: Literal["hybrid", "segments"] = "hybrid",
     landing_depth: float = LANDING_DEPTH,
+    landing_direction: AimDirection = "knee",
 ) -> WalkPlan:
     """Controllers for every segment of the gait (default: the thesis's balanced gait).
 
@@ -160,17 +163,21 @@ def design_walk(
     cannot be held at rest, :func:`semiquad.walk.cycle.holdable_start`), which the half swing must absorb.
 
     landing_depth: each step's last segment aims its swing foot this far below the ground [m]
-    (:mod:`semiquad.walk.landing`; 0 keeps the gait's grazing touchdown).
+    (:mod:`semiquad.walk.landing`; 0 keeps the gait's grazing touchdown); landing_direction: by the
+    knee ('knee') or straight down ('vertical', hip and knee).
 
     Raises:
-        WalkError: an unknown controller, a gait the walk cannot run, no hybrid controller.
+        WalkError: an unknown controller or landing direction, a gait the walk cannot run, no hybrid controller.
     """
     if controller not in ("hybrid", "segments"):
         raise WalkError(f"controller: expected 'hybrid' or 'segments', found {controller!r}")
+    if landing_direction not in ("knee", "vertical"):
+        raise WalkError(f"landing_direction: expected 'knee' or 'vertical', found {landing_direction!r}")
     robot = robot or Robot.load()
     gait = gait or compute_gait(robot, thesis_balanced_gait(), samples=101)
     cycle = gait_cycle(robot, gait)
-    settings = dict(ds_duration=float(ds_duration), impact_model=impact_model, landing_depth=float(landing_depth))
+    settings = dict(ds_duration=float(ds_duration), impact_model=impact_model, landing_depth=float(landing_depth),
+                    landing_direction=landing_direction)
     if controller == "segments":
         ctrls, methods = [], []
         # r = 1: the walk keeps the input weight it was measured with (the rocking-orbit default is

@@ -70,6 +70,8 @@ ENGINES = ("own 7-DOF model", "MuJoCo (compliant contacts)")
 CONTROLLERS = ("hybrid (whole cycle)", "per segment")
 CONTROLLER_KINDS: dict[str, Literal["hybrid", "segments"]] = {"hybrid (whole cycle)": "hybrid",
                                                                "per segment": "segments"}
+AIMS = ("knee", "vertical (hip and knee)")
+AIM_DIRECTIONS: dict[str, Literal["knee", "vertical"]] = {"knee": "knee", "vertical (hip and knee)": "vertical"}
 
 
 def controller_summary(plan: walk.WalkPlan) -> str:
@@ -117,6 +119,11 @@ class WalkPanel:
                                           hint="each step's last segment aims its swing foot this far down, so "
                                                "that it lands before its grazing turning point (semiquad.walk."
                                                "landing); 0: the gait's own touchdown")
+            self.aim = gui.add_dropdown("landing aim", options=AIMS, initial_value=AIMS[0],
+                                        hint="knee: the swing knee lowers the foot (it also moves 1.6 mm back per "
+                                             "mm down); vertical: hip and knee, straight down. With sensor noise "
+                                             "in MuJoCo (the controller then reads a state estimate) 1 mm vertical "
+                                             "walks best (docs/mujoco.md)")
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
@@ -151,14 +158,16 @@ class WalkPanel:
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
         cached = self._plan
         depth = 1e-3 * float(self.landing.value)
-        key = (good.design, kind, depth)
+        direction = AIM_DIRECTIONS[self.aim.value]
+        key = (good.design, kind, depth, direction)
 
         def job(progress, cancel):
             if cached is not None and cached[0] == key:
                 plan = cached[1]
             else:
                 progress(0.02, f"designing the {self.controller.value} controller")
-                plan = self.design(robot, good.gait, controller=kind, landing_depth=depth)
+                plan = self.design(robot, good.gait, controller=kind, landing_depth=depth,
+                                   landing_direction=direction)
                 self._plan = (key, plan)
             if cancel.is_set():
                 return None

@@ -175,17 +175,20 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 
 
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
-    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay: 20 steps 'ok'; the steady step length
-    (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where the
-    foot reached for the ground or followed a step that did (:class:`semiquad.walk.missed_landing.MissedLanding`).
-    Measured over 8 seeds: 'ok', steps within 0.71-0.96 mm, no miss and no reach
-    (``scripts/missed_landings.py``). Before the reach and the unbiased dtheta^2
-    (:mod:`semiquad.walk.noisy_speed`), a foot that turned just above the ground three times
-    stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
+    """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay, the shipped defaults (the controller
+    reads the state estimate, :mod:`semiquad.walk.state_estimator`): 20 steps 'ok'; the steady step
+    length (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where
+    the foot reached for the ground or followed a step that did
+    (:class:`semiquad.walk.missed_landing.MissedLanding`). Measured over 4 seeds: 'ok', steps within
+    0.52-0.91 mm, steady 0.25-0.32 mm. On the raw sensors (``estimate=False``, with the unbiased
+    dtheta^2 of :mod:`semiquad.walk.noisy_speed` and the reach) over 8 seeds: 'ok', 0.71-0.96 mm
+    (``scripts/missed_landings.py``); before those two, a foot that turned just above the ground three
+    times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
     Without the lead-in tracker (``lead_in=0``) the delay alone makes the first double support
     fall: the closed-chain controller leaves the rotation about the old stance foot open-loop while
     the landed foot carries almost nothing (docs/mujoco.md)."""
     res = walk_mujoco(plan, 20, noise=1e-4, delay=True)
+    assert res.settings["estimate"] is True and res.settings["unbias_speed"] is False
     assert res.status == "ok", res.reason
     assert len(res.steps) == 20
     err = [s.step_length - s.nominal_step_length for s in res.steps]
@@ -260,7 +263,8 @@ def test_the_per_segment_controller_walks_in_mujoco_too():
 
 
 def test_the_unbiased_square_is_on_unless_the_plan_aims_its_landings(plan):
-    """walk_mujoco(unbias_speed=None): on for the shipped plan, off for an aimed one, as asked otherwise;
+    """walk_mujoco(unbias_speed=None): on for the shipped plan, off for an aimed one and for a walk on the
+    state estimate (the default with noise), as asked otherwise;
     on, it changes the controller's input (the first 0.1 s with noise 1e-4 end elsewhere), off with no
     noise it changes nothing."""
     stop = threading.Event()
@@ -269,7 +273,9 @@ def test_the_unbiased_square_is_on_unless_the_plan_aims_its_landings(plan):
     assert walk_mujoco(plan, 1, cancel=stop).settings["unbias_speed"] is True
     assert walk_mujoco(aimed, 1, cancel=stop).settings["unbias_speed"] is False
     assert walk_mujoco(aimed, 1, cancel=stop, unbias_speed=True).settings["unbias_speed"] is True
-    on, off = (walk_mujoco(plan, 1, noise=1e-4, cancel=stop, record_dt=1e-3, unbias_speed=u) for u in (True, False))
+    assert walk_mujoco(plan, 1, noise=1e-4, cancel=stop).settings["unbias_speed"] is False  # it reads the estimate
+    on, off = (walk_mujoco(plan, 1, noise=1e-4, cancel=stop, record_dt=1e-3, unbias_speed=u, estimate=False)
+               for u in (True, False))
     assert on.status == off.status == "cancelled"
     assert np.max(np.abs(on.X[-1] - off.X[-1])) > 1e-9
     quiet = [walk_mujoco(plan, 1, cancel=stop, record_dt=1e-3, unbias_speed=u).X for u in (True, False)]

@@ -419,16 +419,19 @@ def test_the_optimise_tab_offers_every_criterion_of_the_library(fresh):
 
 
 def test_the_landing_aim_reaches_the_walks_plan(fresh, monkeypatch):
-    """The Walk tab's landing aim [mm] designs the plan with that depth [m] (a new plan when it
-    changes), for either engine."""
+    """The Walk tab's landing aim [mm] and its direction design the plan with that depth [m] and
+    direction (a new plan when either changes), for either engine."""
     wp = fresh.walk_panel
     seen = []
-    monkeypatch.setattr(wp, "simulate", lambda plan, steps, **kw: (seen.append(plan.landing_depth), _fake_walk())[1])
+    monkeypatch.setattr(wp, "simulate", lambda plan, steps, **kw: (
+        seen.append((plan.landing_depth, plan.landing_direction)), _fake_walk())[1])
     try:
-        for mm in (0.0, 2.0):
+        for mm, aim in ((0.0, "knee"), (2.0, "knee"), (2.0, "vertical (hip and knee)")):
             wp.landing.value = mm
+            wp.aim.value = aim
             assert wp.start_walk()
             assert wp.task.wait(TIMEOUT)
     finally:
         wp.landing.value = 0.0
-    assert seen == [0.0, 0.002]
+        wp.aim.value = "knee"
+    assert seen == [(0.0, "knee"), (0.002, "knee"), (0.002, "vertical")]

@@ -9,6 +9,7 @@ multipliers (:func:`semiquad.walk.return_map_multipliers`, ~20 two-step walks: m
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -186,12 +187,12 @@ def _print(rep: dict) -> None:
 def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, delay: bool = False,
                   seed: int = 0, controller: str = "hybrid", lead_in: float | None = None,
                   landing_depth: float = 0.0, landing_direction: str = "knee", observer: float = 0.0,
-                  estimate: bool = False, log=None) -> dict:
+                  estimate: bool | None = None, log=None) -> dict:
     """The MuJoCo walk's numbers as a JSON-ready dict (:func:`semiquad.engine.walk_mujoco`); lead_in
     None: the engine's default (:data:`semiquad.engine.mujoco_walk.LEAD_IN`); landing_depth [m]: the
     plan's landing aim (:mod:`semiquad.walk.landing`) and its direction ('knee', 'vertical'); observer [1/s]: the single supports' disturbance
     observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`; 0: none); estimate: the controller
-    is fed :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate."""
+    is fed :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate (None: with noise)."""
     from semiquad.engine import walk_mujoco
     from semiquad.engine.mujoco_walk import LEAD_IN
     from semiquad.walk import design_walk
@@ -204,7 +205,7 @@ def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, 
                       lead_in=LEAD_IN if lead_in is None else lead_in, observer=observer, estimate=estimate,
                       progress=lambda f, msg: say(f"mujoco: {msg}"))
     out = {"engine": "mujoco", "controller": controller, "steps_asked": steps, "landing_depth": landing_depth,
-           "landing_direction": landing_direction, "observer": observer, "estimate": estimate,
+           "landing_direction": landing_direction, "observer": observer, "estimate": res.settings["estimate"],
            **res.to_dict()}
     return out
 
@@ -224,9 +225,15 @@ def _print_mujoco(rep: dict) -> None:
 
 def _cmd_walk(args) -> int:
     if args.engine == "mujoco":
+        from semiquad.engine.sensing import NOISY_LANDING_DEPTH, NOISY_LANDING_DIRECTION
+
+        noisy = args.noise > 0  # noisy sensors: the state estimate and a vertical 1 mm aim unless told otherwise
+        depth = args.landing_depth if args.landing_depth is not None else (NOISY_LANDING_DEPTH if noisy else 0.0)
+        aim = args.landing_aim or (NOISY_LANDING_DIRECTION if noisy else "knee")
         rep = mujoco_report(steps=args.steps, rate=args.rate, noise=args.noise, delay=args.delay, seed=args.seed,
-                            controller=args.controller, lead_in=args.lead_in, landing_depth=args.landing_depth,
-                            landing_direction=args.landing_aim, observer=args.observer, estimate=args.estimate, log=lambda m: print(m, file=sys.stderr))
+                            controller=args.controller, lead_in=args.lead_in, landing_depth=depth,
+                            landing_direction=aim, observer=args.observer, estimate=args.estimate,
+                            log=lambda m: print(m, file=sys.stderr))
         _print_mujoco(rep)
         if args.json:
             Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
@@ -234,8 +241,8 @@ def _cmd_walk(args) -> int:
         return 0 if rep["status"] == "ok" else 1
     rep = walk_report(
         steps=args.steps, offset=args.offset, seed=args.seed, controller=args.controller,
-        return_map=args.return_map, scan=args.scan, saturate=args.saturate, landing_depth=args.landing_depth,
-        log=lambda m: print(m, file=sys.stderr),
+        return_map=args.return_map, scan=args.scan, saturate=args.saturate,
+        landing_depth=args.landing_depth or 0.0, log=lambda m: print(m, file=sys.stderr),
     )
     _print(rep)
     if args.json:
@@ -264,15 +271,17 @@ def register_cli(sub) -> None:
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
     p.add_argument("--lead-in", type=float_in(0.0, 4.5), default=None,
                    help="MuJoCo: seconds of each double support run by the lead-in tracker (default 0.1; 0: none)")
-    p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=0.0,
-                   help="aim each step's last segment's swing foot this far below the ground [m] (default 0)")
+    p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=None,
+                   help="aim each step's last segment's swing foot this far below the ground [m] (default 0; "
+                        "0.001 for a MuJoCo walk with --noise)")
     p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
                    help="MuJoCo: bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
-    p.add_argument("--landing-aim", choices=["knee", "vertical"], default="knee",
+    p.add_argument("--landing-aim", choices=["knee", "vertical"], default=None,
                    help="MuJoCo: how the landing aim lowers the foot: the swing knee alone (default) or hip and "
-                        "knee, straight down")
-    p.add_argument("--estimate", action="store_true",
-                   help="MuJoCo: feed the controller a model-based state estimate (a Kalman filter told the noise)")
+                        "knee, straight down (the default with --noise)")
+    p.add_argument("--estimate", action=argparse.BooleanOptionalAction, default=None,
+                   help="MuJoCo: feed the controller a model-based state estimate, a Kalman filter told the noise "
+                        "(default: with --noise)")
     p.add_argument("--unlimited-torque", dest="saturate", action="store_false",
                    help="own model: motors without the robot file's torque limits (by default they have them, "
                         "as MuJoCo's do)")

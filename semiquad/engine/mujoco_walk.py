@@ -285,7 +285,7 @@ def walk_mujoco(
     lead_in: float = LEAD_IN,
     unbias_speed: bool | None = None,
     observer: float = 0.0,
-    estimate: bool = False,
+    estimate: bool | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> MujocoWalkResult:
@@ -297,12 +297,12 @@ def walk_mujoco(
         noise: std of the Gaussian noise on each measured X entry [rad, m]; velocity_noise: on dX
             [rad/s, m/s] (None: 10 * noise, what differentiating filtered encoders would give).
         delay: the controller sees the previous sample's measurement (one-sample delay).
-        unbias_speed: the single-support controller knows the velocity noise and takes its variance
-            off dtheta^2 (:mod:`semiquad.walk.noisy_speed`); None: unless the plan aims its landings
-            (``plan.landing_depth`` > 0: an aimed foot lands before the turning point, and the
-            unbiased energy made it slip at noise 3e-4 with the delay, docs/mujoco.md).
+        unbias_speed: the single-support controller takes the velocity noise's variance off dtheta^2
+            (:mod:`semiquad.walk.noisy_speed`); None: unless it reads the state estimate or the plan
+            aims its landings (with the aim it made the walk slip at noise 3e-4, docs/mujoco.md).
         estimate: feed the controller the :class:`~semiquad.walk.state_estimator.StateEstimator`'s
-            estimate of X, dX (told the noise levels; the delay compensated) instead of the measurement.
+            estimate of X, dX (told the noise levels; the delay compensated) instead of the
+            measurement; None: when the sensors are noisy (noise or velocity_noise > 0).
         observer: bandwidth [1/s] of the single supports' disturbance observer
             (:mod:`semiquad.walk.disturbance_observer`: the torque that cancels the y'' the model
             leaves on a mismatched robot, estimated from the measured velocities); 0: none.
@@ -334,6 +334,7 @@ def walk_mujoco(
         raise EngineError(f"rate: expected a rate whose period is a multiple of the {plant.timestep:g} s "
                           f"timestep, found {rate!r} Hz")
     vnoise = 10.0 * noise if velocity_noise is None else float(velocity_noise)
+    estimate = (noise > 0 or vnoise > 0) if estimate is None else bool(estimate)
     unbias_speed = plan.landing_depth == 0 and not estimate if unbias_speed is None else bool(unbias_speed)
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)

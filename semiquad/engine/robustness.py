@@ -90,7 +90,7 @@ _PLAN: dict[str, Any] = {}
 
 
 def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
-               landing_depth: float = 0.0, observer: float = 0.0, estimate: bool = False,
+               landing_depth: float = 0.0, observer: float = 0.0, estimate: bool | None = None,
                landing_direction: str = "knee") -> dict[str, Any]:
     """Walk one sample in this process (the walk designed once per process and landing aim,
     :func:`semiquad.walk.design_walk`); a JSON-ready row."""
@@ -129,7 +129,7 @@ def robustness(
     delay: bool = False,
     landing_depth: float = 0.0,
     observer: float = 0.0,
-    estimate: bool = False,
+    estimate: bool | None = None,
     landing_direction: str = "knee",
     executor: Any = None,
     workers: int | None = None,
@@ -143,8 +143,9 @@ def robustness(
     touchdown), ``landing_direction`` its direction ('knee', 'vertical'). ``observer`` [1/s]: the
     single supports' disturbance observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`;
     0: none); ``estimate``: the controller is fed the
-    :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate. ``progress(fraction, message)``
-    as samples finish; ``cancel`` stops submitting and returns what finished (``complete`` False).
+    :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate (None: with noise).
+    ``progress(fraction, message)`` as samples finish; ``cancel`` stops submitting and returns what
+    finished (``complete`` False).
 
     Raises:
         EngineError: n < 1 or an executor without ``submit``.
@@ -152,7 +153,7 @@ def robustness(
     if int(n) != n or n < 1:
         raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
     samples = draw_samples(int(n), size=size, push=push, terrain=terrain, seed=seed)
-    args = (steps, rate, noise, delay, float(landing_depth), float(observer), bool(estimate), landing_direction)
+    args = (steps, rate, noise, delay, float(landing_depth), float(observer), estimate, landing_direction)
     rows: list[dict[str, Any]] = []
 
     def keep(i: int, row: dict[str, Any]) -> None:
@@ -162,7 +163,7 @@ def robustness(
     complete = run_tasks(run_sample, [(s, *args) for s in samples], keep, executor=executor, workers=workers,
                          cancel=cancel, error=EngineError)
     settings = dict(n=n, steps=steps, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise,
-                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=bool(estimate),
+                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=estimate,
                     landing_direction=landing_direction)
     return summarize(rows, steps=steps, settings=settings, complete=complete)
 

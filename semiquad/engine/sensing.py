@@ -17,6 +17,10 @@ from semiquad.engine.mujoco_plant import Measurement, MujocoPlant
 from semiquad.model.floating import Contact
 from semiquad.walk.state_estimator import StateEstimator
 
+NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim a walk on noisy sensors is designed with (CLI, studio)
+NOISY_LANDING_DIRECTION = "vertical"  # straight down: measured at noise 1e-3 rad with the estimate, 20 steps
+#                                      on 10 of 12 seeds (the knee aim 4 of 6; none 1 of 3; docs/mujoco.md)
+
 
 class Sensors:
     """The controller's view of the plant (module doc); :meth:`sample` once per control period, then

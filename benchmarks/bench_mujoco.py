@@ -4,7 +4,10 @@ All walk one step of the shipped plan (its first single support and double suppo
 warm-started from an untimed walk (``warm_starts=``). Rows: simulated seconds per wall-clock second
 of the whole walk, of its single-support control samples and of its double-support ones (the
 double-support plan, SLSQP at the touchdown, left out: ``MujocoWalkResult.timing``), each against
-the own-model walk's; the cold walk (its plan not warm-started). Each walk is run three times,
+the own-model walk's; the cold walk (its plan not warm-started); the single supports of a walk with
+noise 1e-3 and the delay reading the state estimate against the same walk on the raw sensors (both
+on the plan with the 1 mm vertical aim; the raw one may fall in its first double support, after
+the single support that is timed). Each walk is run three times,
 alternating, and the fastest run kept. BLAS pinned to one thread.
 Run: ``python -m benchmarks mujoco``.
 """
@@ -30,12 +33,17 @@ def run() -> list[dict]:
         walk_mujoco(plan, 1, warm_starts=warm_mj)
         warm_own: dict = {}
         simulate_walk(plan, 1, warm_starts=warm_own)
-        new, own = [], []
+        noisy = design_walk(landing_depth=0.001, landing_direction="vertical")  # the CLI's noisy default
+        warm_noisy: dict = {}
+        walk_mujoco(noisy, 1, noise=1e-3, delay=True, warm_starts=warm_noisy)
+        new, own, est, raw = [], [], [], []
         for _ in range(3):
             new.append(walk_mujoco(plan, 1, warm_starts=dict(warm_mj)))
             t0 = time.perf_counter()
             r = simulate_walk(plan, 1, warm_starts=dict(warm_own))
             own.append(float(r.t[-1]) / (time.perf_counter() - t0))
+            est.append(walk_mujoco(noisy, 1, noise=1e-3, delay=True, warm_starts=dict(warm_noisy)))
+            raw.append(walk_mujoco(noisy, 1, noise=1e-3, delay=True, estimate=False, warm_starts=dict(warm_noisy)))
     r = max(new, key=lambda x: x.real_time_factor)
     rtf_own = max(own)
 
@@ -43,6 +51,7 @@ def run() -> list[dict]:
         return max(x.phase_real_time_factor(phase) for x in runs)
 
     ss, ds = best(new, "single"), best(new, "double")
+    ss_est, ss_raw = best(est, "single"), best(raw, "single")
     own_row = {"baseline": "own-model walk (1 step, warm-started)", "baseline_value": rtf_own}
     return [
         {"name": "MuJoCo walk, 1 kHz, simulated s per wall s (double-support plan warm-started)",
@@ -59,4 +68,7 @@ def run() -> list[dict]:
          "baseline_value": r.real_time_factor, "ratio": cold.real_time_factor / r.real_time_factor},
         {"name": "MuJoCo walk, single support, wall time per simulated second", "value": 1.0 / ss, "unit": "s/s",
          "baseline": "issue target (20x real time)", "baseline_value": 0.05, "ratio": 0.05 * ss},
+        {"name": "noise 1e-3 + delay, single-support samples with the state estimate", "value": ss_est,
+         "unit": "x real time", "baseline": "the same walk on the raw sensors", "baseline_value": ss_raw,
+         "ratio": ss_est / ss_raw},
     ]

@@ -1,6 +1,10 @@
 """The missed-landings table of docs/mujoco.md ("Session 6"): 20 MuJoCo steps with noise and a delay per seed.
 
-    python scripts/missed_landings.py [--noise 1e-4] [--steps 20] [--landing-depth D] [--unbias on|off] SEED...
+    python scripts/missed_landings.py [--noise 1e-4] [--steps 20] [--landing-depth D] [--unbias on|off]
+        [--estimate] SEED...
+
+The session-6 tables are of the raw sensors (the default here; session 7 made the state estimate
+the library's default with noise: ``--estimate``).
 
 Prints per seed: the status, the misses and the steps that reached for the ground, the largest step
 error of the other steps (its step, counted from 1) and of the steps right after a reach [mm].
@@ -22,12 +26,15 @@ def main() -> None:
     ap.add_argument("--landing-depth", type=float, default=0.0, help="the plan's landing aim [m]")
     ap.add_argument("--unbias", choices=("on", "off", "default"), default="default",
                     help="walk_mujoco(unbias_speed=): default = on unless the plan aims its landings")
+    ap.add_argument("--estimate", action="store_true", help="the controller reads the state estimate")
+    ap.add_argument("--landing-aim", choices=("knee", "vertical"), default="knee")
     args = ap.parse_args()
-    plan = design_walk(landing_depth=args.landing_depth)
+    plan = design_walk(landing_depth=args.landing_depth, landing_direction=args.landing_aim)
     unbias = {"on": True, "off": False, "default": None}[args.unbias]
     print("seed  status  misses  reached  max error other [mm] (step)  after a reach [mm]")
     for seed in args.seeds:
-        r = walk_mujoco(plan, args.steps, noise=args.noise, delay=True, seed=seed, unbias_speed=unbias)
+        r = walk_mujoco(plan, args.steps, noise=args.noise, delay=True, seed=seed, unbias_speed=unbias,
+                        estimate=args.estimate)
         err = [1e3 * abs(s.step_length - s.nominal_step_length) for s in r.steps]
         after = {i for i in range(1, len(r.steps)) if r.steps[i - 1].reached}
         other = max(((e, i) for i, e in enumerate(err) if i not in after), default=(0.0, -1))

@@ -120,8 +120,9 @@ class WalkPanel:
                                                "that it lands before its grazing turning point (semiquad.walk."
                                                "landing); 0: the gait's own touchdown")
             self.aim = gui.add_dropdown("landing aim", options=AIMS, initial_value=AIMS[0],
-                                        hint="knee: the swing knee lowers the foot (it also moves 1.6 mm back per "
-                                             "mm down); vertical: hip and knee, straight down. With sensor noise "
+                                        hint="knee: the swing knee lowers the foot (it also moves it along the ground, "
+                                             "up to 1.6 mm per mm down); vertical: hip and knee, straight down. With "
+                                             "sensor noise "
                                              "in MuJoCo (the controller then reads a state estimate) 1 mm vertical "
                                              "walks best (docs/mujoco.md)")
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)

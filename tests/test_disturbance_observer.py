@@ -32,9 +32,11 @@ def test_a_constant_generalized_force_is_learned_and_its_matched_part_cancelled(
     tau_d = np.array([0.05, -0.3, 0.2, 0.1, -0.05])
     obs = DisturbanceObserver(robot, 50.0, DT)
     q, dq = np.array(orb.cs.q(float(orb.theta0))), np.zeros(robot.n)
-    u = np.array([1.0, -0.5, 0.3, 0.2])
-    for _ in range(200):  # 0.2 s = 10 time constants
+    base = np.array([1.0, -0.5, 0.3, 0.2])
+    u = np.zeros(4)  # the torque applied since the previous measurement: none before the first
+    for k in range(200):  # 0.2 s = 10 time constants
         obs.observe(q, dq, u)
+        u = base * (1.0 + 0.5 * np.sin(0.3 * k))  # a torque that changes every period, held over it
         M, c, G = robot.dynamics_terms(q, dq)
         ddq = np.linalg.solve(M, robot.B @ u - c - G + tau_d)
         q, dq = q + DT * dq, dq + DT * ddq
@@ -58,13 +60,31 @@ def test_bad_settings_are_refused(plan):
         DisturbanceObserver(robot, 50.0, DT).compensation(_segment(plan).cs)
 
 
-def test_in_mujoco_a_slightly_mismatched_robot_walks_with_the_observer(plan):
-    """Robustness sample 0 at +-0.5 % (draw_samples(1, size=0.005)): without the observer its first
-    step never lands ('no touchdown within 3 nominal single-support times'); with the observer
-    (50 /s) it walks 2 steps."""
+def test_in_mujoco_the_observer_removes_most_of_a_mismatched_robots_y_error(plan, monkeypatch):
+    """Robustness sample 0 at +-0.5 % (draw_samples(1, size=0.005)), the first 1.5 s of its first single
+    support (both runs stand that long): the controller's y error (x_perp's y part, largest joint) is
+    5x smaller with the observer (50 /s) than without (measured: RMS 8.3e-3 against 0.137 rad, 16x;
+    at +-10 % sample 1 over the 0.34 s it lasts without: 10x). Then this robot walks 2 steps with the
+    observer and never lands without it (measured, docs/mujoco.md "Session 7")."""
+    import semiquad.engine.mujoco_walk as mw
+
+    errors: list[float] = []
+    original = mw._Walker.torque
+
+    def torque(self, t, meas):
+        u = original(self, t, meas)
+        if self.phase == "SS" and t < 1.5:
+            m = (len(self.x_perp) - 1) // 2
+            errors.append(float(np.max(np.abs(self.x_perp[1:m + 1]))))
+        return u
+
+    monkeypatch.setattr(mw._Walker, "torque", torque)
     params = perturbed_params(plan.robot.params, draw_samples(1, size=0.005)[0])
-    without = walk_mujoco(plan, 2, robot_mismatch=params, record_dt=1.0)
-    with_obs = walk_mujoco(plan, 2, robot_mismatch=params, observer=50.0, record_dt=1.0)
-    assert without.status == "fell" and without.touchdowns == 0, without.reason
-    assert with_obs.status == "ok" and len(with_obs.steps) == 2, with_obs.reason
-    assert with_obs.settings["observer"] == 50.0
+    rms = []
+    for bw in (0.0, 50.0):
+        errors.clear()
+        res = walk_mujoco(plan, 1, robot_mismatch=params, observer=bw, record_dt=1.0)
+        assert res.settings["observer"] == bw
+        assert len(errors) >= 1400, (bw, res.reason)
+        rms.append(float(np.sqrt(np.mean(np.square(errors)))))
+    assert rms[1] < rms[0] / 5, rms

@@ -54,8 +54,9 @@ def test_the_covariance_settles_on_the_steady_state_kalman_filters(plan):
     Pp = solve_discrete_are(est.F.T, H.T, est.Q["single"], est.R)
     P = Pp - Pp @ H.T @ np.linalg.solve(H @ Pp @ H.T + est.R, H @ Pp)
     assert np.allclose(est.P, P, rtol=1e-5, atol=1e-18)  # measured: 5.7e-7
-    K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + est.R)
-    assert np.allclose(est._steady["single"], K, rtol=1e-9)
+    M = est.F @ est.P @ est.F.T + est.Q["single"]  # the recursion's next gain, from its own covariance
+    K = M @ H.T @ np.linalg.inv(H @ M @ H.T + est.R)
+    assert np.allclose(est._steady["single"], K, rtol=1e-5)  # measured: 3e-8
 
 
 def test_on_the_models_own_motion_it_removes_most_of_the_noise_and_learns_the_bias(plan):
@@ -110,7 +111,7 @@ def test_bad_settings_are_refused(plan):
         StateEstimator(plan.model, 0.0, noise=1e-3, velocity_noise=1e-2)
 
 
-def test_in_mujoco_the_estimate_of_the_single_support_is_ten_times_closer_than_the_sensors(plan, monkeypatch):
+def test_in_mujoco_the_estimate_of_the_single_support_is_several_times_closer_than_the_sensors(plan, monkeypatch):
     """Noise 1e-3 rad (1e-2 rad/s) with the one-sample delay, the first step's single support (2.3 s)
     in MuJoCo: the stance chain's theta and dtheta fed to the controller against the plant's true
     present state. Measured: theta errors 1.5e-4 rad against the raw measurement's 1.7e-3, dtheta
@@ -138,4 +139,4 @@ def test_in_mujoco_the_estimate_of_the_single_support_is_ten_times_closer_than_t
     est_th, est_dth = np.std(r[:, 2] - r[:, 0]), np.std(r[:, 3] - r[:, 1])
     raw_th, raw_dth = np.std(r[:, 4] - r[:, 0]), np.std(r[:, 5] - r[:, 1])
     assert raw_th > 1.5e-3 and raw_dth > 1.5e-2  # sqrt(3) x the noise on each entry
-    assert est_th < 0.15 * raw_th and est_dth < 0.25 * raw_dth, (est_th, raw_th, est_dth, raw_dth)
+    assert est_th < 0.15 * raw_th and est_dth < 0.25 * raw_dth, (est_th, raw_th, est_dth, raw_dth)  # 0.09, 0.15

@@ -18,7 +18,7 @@ def _cmd(args) -> int:
     from semiquad.engine.robustness import robustness
     from semiquad.engine.sensing import NOISY_LANDING_DEPTH, NOISY_LANDING_DIRECTION
 
-    noisy = args.noise > 0  # noisy sensors: the state estimate and a vertical 1 mm aim unless told otherwise
+    noisy = args.noise > 0 and args.estimate is not False  # the state estimate: a vertical 1 mm aim by default
     args.landing_depth = args.landing_depth if args.landing_depth is not None else (
         NOISY_LANDING_DEPTH if noisy else 0.0)
     args.landing_aim = args.landing_aim or (NOISY_LANDING_DIRECTION if noisy else "knee")

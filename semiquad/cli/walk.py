@@ -29,9 +29,11 @@ def walk_report(
     scan: bool = False,
     saturate: bool = True,
     landing_depth: float = 0.0,
+    landing_direction: str = "knee",
     log=None,
 ) -> dict:
-    """The walk's numbers as a JSON-ready dict (see the module docstring).
+    """The walk's numbers as a JSON-ready dict (see the module docstring); landing_depth [m] and
+    landing_direction ('knee', 'vertical'): the plan's landing aim (:mod:`semiquad.walk.landing`).
 
     saturate: the motors are limited to the robot file's tau_max (default; ``simulate_walk(saturate=)``).
 
@@ -42,9 +44,10 @@ def walk_report(
 
     say = log or (lambda m: None)
     say(f"designing the {controller} controller ...")
-    plan = design_walk(controller=controller, landing_depth=landing_depth)  # type: ignore[arg-type]
+    plan = design_walk(controller=controller, landing_depth=landing_depth,  # type: ignore[arg-type]
+                       landing_direction=landing_direction)  # type: ignore[arg-type]
     out: dict = {"controller": controller, "steps_asked": steps, "offset_std_rad": offset, "seed": seed,
-                 "saturate": saturate, "landing_depth": landing_depth}
+                 "saturate": saturate, "landing_depth": landing_depth, "landing_direction": landing_direction}
     tau = plan.tau_max
     out["tau_max"] = None if tau is None else tau.tolist()
     if plan.hybrid is not None:
@@ -227,7 +230,7 @@ def _cmd_walk(args) -> int:
     if args.engine == "mujoco":
         from semiquad.engine.sensing import NOISY_LANDING_DEPTH, NOISY_LANDING_DIRECTION
 
-        noisy = args.noise > 0  # noisy sensors: the state estimate and a vertical 1 mm aim unless told otherwise
+        noisy = args.noise > 0 and args.estimate is not False  # the state estimate: a vertical 1 mm aim by default
         depth = args.landing_depth if args.landing_depth is not None else (NOISY_LANDING_DEPTH if noisy else 0.0)
         aim = args.landing_aim or (NOISY_LANDING_DIRECTION if noisy else "knee")
         rep = mujoco_report(steps=args.steps, rate=args.rate, noise=args.noise, delay=args.delay, seed=args.seed,
@@ -242,7 +245,8 @@ def _cmd_walk(args) -> int:
     rep = walk_report(
         steps=args.steps, offset=args.offset, seed=args.seed, controller=args.controller,
         return_map=args.return_map, scan=args.scan, saturate=args.saturate,
-        landing_depth=args.landing_depth or 0.0, log=lambda m: print(m, file=sys.stderr),
+        landing_depth=args.landing_depth or 0.0, landing_direction=args.landing_aim or "knee",
+        log=lambda m: print(m, file=sys.stderr),
     )
     _print(rep)
     if args.json:

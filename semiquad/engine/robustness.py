@@ -27,6 +27,7 @@ from semiquad.engine.records import Push
 from semiquad.model.params import RobotParams, frozen_array
 from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report
+from semiquad.walk.landing import AimDirection
 
 
 class Sample(NamedTuple):
@@ -91,7 +92,7 @@ _PLAN: dict[str, Any] = {}
 
 def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
                landing_depth: float = 0.0, observer: float = 0.0, estimate: bool | None = None,
-               landing_direction: str = "knee") -> dict[str, Any]:
+               landing_direction: AimDirection = "knee") -> dict[str, Any]:
     """Walk one sample in this process (the walk designed once per process and landing aim,
     :func:`semiquad.walk.design_walk`); a JSON-ready row."""
     from semiquad.blas import single_threaded_blas
@@ -100,8 +101,7 @@ def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
     with single_threaded_blas():
         key = f"plan {float(landing_depth)!r} {landing_direction}"
         if key not in _PLAN:
-            _PLAN[key] = design_walk(landing_depth=float(landing_depth),
-                                     landing_direction=landing_direction)  # type: ignore[arg-type]
+            _PLAN[key] = design_walk(landing_depth=float(landing_depth), landing_direction=landing_direction)
         plan = _PLAN[key]
         params = perturbed_params(plan.robot.params, s)
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
@@ -130,7 +130,7 @@ def robustness(
     landing_depth: float = 0.0,
     observer: float = 0.0,
     estimate: bool | None = None,
-    landing_direction: str = "knee",
+    landing_direction: AimDirection = "knee",
     executor: Any = None,
     workers: int | None = None,
     progress: Progress | None = None,
@@ -163,8 +163,8 @@ def robustness(
     complete = run_tasks(run_sample, [(s, *args) for s in samples], keep, executor=executor, workers=workers,
                          cancel=cancel, error=EngineError)
     settings = dict(n=n, steps=steps, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise,
-                    delay=delay, landing_depth=float(landing_depth), observer=float(observer), estimate=estimate,
-                    landing_direction=landing_direction)
+                    delay=delay, landing_depth=float(landing_depth), observer=float(observer),
+                    estimate=noise > 0 if estimate is None else bool(estimate), landing_direction=landing_direction)
     return summarize(rows, steps=steps, settings=settings, complete=complete)
 
 

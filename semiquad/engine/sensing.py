@@ -17,9 +17,10 @@ from semiquad.engine.mujoco_plant import Measurement, MujocoPlant
 from semiquad.model.floating import Contact
 from semiquad.walk.state_estimator import StateEstimator
 
-NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim a walk on noisy sensors is designed with (CLI, studio)
+NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim the CLI designs a walk on noisy sensors with (the estimate on)
 NOISY_LANDING_DIRECTION = "vertical"  # straight down: measured at noise 1e-3 rad with the estimate, 20 steps
-#                                      on 10 of 12 seeds (the knee aim 4 of 6; none 1 of 3; docs/mujoco.md)
+#                                      on 10 of 12 seeds (the knee aim: 4 of 6; no aim: 3, 13 and 1 steps on 3 seeds;
+#                                      docs/mujoco.md)
 
 
 class Sensors:
@@ -45,15 +46,20 @@ class Sensors:
         zero = np.zeros(4)
         t0, t1 = (u if u is not None else zero for u in self.torques)
         if self.delay:  # seen is the previous instant's: t0 led to it, t1 has acted since
-            X, dX = est.update(seen.X, seen.dX, t0, contact, ahead=None if self.torques[1] is None else t1)
+            # the first two seen measurements are both of t = 0: no prediction between them, and none
+            # ahead before a torque has acted
+            X, dX = est.update(seen.X, seen.dX, t0, contact, ahead=None if self.torques[1] is None else t1,
+                               predict=self.torques[0] is not None)
         else:
             X, dX = est.update(seen.X, seen.dX, t1, contact)
         return now, seen._replace(X=X, dX=dX)
 
     def since(self) -> NDArray[np.float64]:
-        """The joint torques (4,) [N m] the plant applied from the previous seen instant to this one."""
-        u = self.torques[0] if self.delay else self.torques[1]
+        """The joint torques (4,) [N m] the plant applied from the previous seen instant to this one
+        (with the estimator the seen instant is the present one, its delay compensated)."""
+        u = self.torques[0] if self.delay and self.estimator is None else self.torques[1]
         return np.zeros(4) if u is None else u
 
     def applied(self, u: NDArray[np.float64]) -> None:
+        """Record the torques (4,) [N m] the plant applied over this control period."""
         self.torques = [self.torques[1], u]

@@ -21,12 +21,15 @@ to first order the foot ends ``depth`` below the ground (straight below where it
 the segment is kept: it is fed the shifted coordinates (q - delta s, dq - delta s'(u) dtheta /
 (theta_e - theta_a)), so it tracks the shifted constraint.
 
-The knee aim moves the foot 1.6 mm back for each mm down: in MuJoCo without noise a 1 mm aim
-landed the hind steps 2.7 mm long, the vertical one 0.9 mm. With noise 1e-3 rad, the delay and the
-state estimator a 1 mm aim walked 20 steps on 4 of 6 seeds (knee) and 10 of 12 (vertical). Without
-the estimator at noise 3e-4 the vertical aim failed where the knee aim walks (docs/mujoco.md,
-"Session 7"). The vertical aim is first order only: on the hind step's C2 the two joints are
-nearly aligned (34 mrad of hip per mm), and its 1 mm lands 0.97 mm down, 0.05 mm sideways.
+The knee aim also moves the foot along the ground, 1.6 mm forward for each mm down on C1m and
+0.35 mm back on C2. In MuJoCo without noise a 1 mm knee aim landed the hind-stance steps (C2)
+2.7 mm long, the vertical one 0.9 mm. With noise 1e-3 rad, the delay and the state estimator a
+1 mm aim walked 20 steps on 4 of 6 seeds (knee) and 10 of 12 (vertical). Without the estimator at
+noise 3e-4 the vertical aim failed where the knee aim walks (docs/mujoco.md, "Session 7").
+
+The vertical aim is first order only. On C2 the two joints are nearly aligned (34 mrad of knee
+and 19 of hip per mm), and its 1 mm lands 0.985 mm down and 0.05 mm sideways (C1m: 0.996 mm and
+7 um).
 
 Units: angles [rad], lengths [m].
 """
@@ -70,8 +73,8 @@ class LandingAim:
     delta_prev: float = 0.0
 
     def offset(self, theta: float, dtheta: float) -> tuple[float, float]:
-        """(delta s(u), d/dt of it) of q_n at (theta [rad], dtheta [rad/s]); q_{n-1}'s are
-        delta_prev / delta times these."""
+        """(delta s(u), d/dt of it) of q_n at (theta [rad], dtheta [rad/s]); q_{n-1}'s are the same
+        with delta_prev."""
         w = self.theta_e - self.theta_a
         v, dv = smoothstep((theta - self.theta_a) / w)
         return self.delta * v, self.delta * dv * dtheta / w
@@ -83,13 +86,14 @@ class LandingAim:
         q_{n-1} and q_n."""
         q = np.array(q, dtype=float)
         dq = np.array(dq, dtype=float)
-        d, dd = self.offset(float(q[0]), float(dq[0]))
-        q[-1] -= d
-        dq[-1] -= dd
-        if self.delta_prev and self.delta:
-            r = self.delta_prev / self.delta
-            q[-2] -= r * d
-            dq[-2] -= r * dd
+        w = self.theta_e - self.theta_a
+        v, dv = smoothstep((float(q[0]) - self.theta_a) / w)
+        rate = dv * float(dq[0]) / w
+        q[-1] -= self.delta * v
+        dq[-1] -= self.delta * rate
+        if self.delta_prev:
+            q[-2] -= self.delta_prev * v
+            dq[-2] -= self.delta_prev * rate
         return q, dq
 
 

@@ -98,7 +98,7 @@ class StateEstimator:
         self.reset()
 
     def reset(self) -> None:
-        """Trust the next measurements as the sensors' own (the start; an unmodelled jump)."""
+        """Restart the covariance at the sensors' own noise and no bias uncertainty (the start)."""
         self.P = np.diag([self.R[0, 0], self.R[1, 1], 0.0])
         self._settled = False  # once the covariance has settled, the modes' steady-state gains are used
 
@@ -109,22 +109,23 @@ class StateEstimator:
         return X + h * dX + 0.5 * h * h * a, dX + h * a
 
     def update(self, X_meas: npt.ArrayLike, dX_meas: npt.ArrayLike, applied: npt.ArrayLike, contact: Contact,
-               ahead: npt.ArrayLike | None = None, contact_ahead: Contact | None = None,
+               ahead: npt.ArrayLike | None = None, contact_ahead: Contact | None = None, predict: bool = True,
                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Fold in one measurement X_meas, dX_meas (7,); ``applied`` (4,): the torques since the
         previous one; ``ahead`` (4,): the torques applied since this measurement's instant (delay),
-        with ``contact_ahead`` (default ``contact``). Returns the estimate (X, dX) (7,) each."""
+        with ``contact_ahead`` (default ``contact``); ``predict`` False: a second measurement of the
+        previous one's instant (no time has passed). Returns the estimate (X, dX) (7,) each."""
         zx = np.asarray(X_meas, dtype=float)
         zv = np.asarray(dX_meas, dtype=float)
         if self.X is None:
             self.X, self.dX = zx.copy(), zv.copy()
         else:
-            xp, vp = self._predict(self.X, self.dX, applied, contact)
+            xp, vp = self._predict(self.X, self.dX, applied, contact) if predict else (self.X, self.dX)
             mode = "double" if contact == "double" else "single"
-            if self._settled:
+            if self._settled and predict:
                 k = self._steady[mode]
             else:
-                M = self.F @ self.P @ self.F.T + self.Q[mode]
+                M = self.F @ self.P @ self.F.T + self.Q[mode] if predict else self.P
                 K = M[:, :2] @ np.linalg.inv(M[:2, :2] + self.R)  # H = [I_2, 0]
                 P = M - K @ M[:2, :]
                 self._settled = bool(np.all(np.abs(P - self.P) <= SETTLED * np.abs(P)))

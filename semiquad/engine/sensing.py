@@ -19,7 +19,7 @@ from semiquad.walk.state_estimator import StateEstimator
 
 NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim the CLI designs a walk on noisy sensors with (the estimate on)
 NOISY_LANDING_DIRECTION = "vertical"  # straight down: measured at noise 1e-3 rad with the estimate, 20 steps
-#                                      on 10 of 12 seeds (the knee aim: 4 of 6; no aim: 3, 13 and 1 steps on 3 seeds;
+#                                      on 9 of 12 seeds (the knee aim: 4 of 6; no aim: 3, 13 and 1 steps on 3 seeds;
 #                                      docs/mujoco.md)
 
 

@@ -180,7 +180,7 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
     length (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where
     the foot reached for the ground or followed a step that did
     (:class:`semiquad.walk.missed_landing.MissedLanding`). Measured over 4 seeds: 'ok', steps within
-    0.52-0.91 mm, steady 0.25-0.32 mm. On the raw sensors (``estimate=False``, with the unbiased
+    0.52-0.92 mm, steady 0.25-0.31 mm. On the raw sensors (``estimate=False``, with the unbiased
     dtheta^2 of :mod:`semiquad.walk.noisy_speed` and the reach) over 8 seeds: 'ok', 0.71-0.96 mm
     (``scripts/missed_landings.py``); before those two, a foot that turned just above the ground three
     times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).

@@ -88,3 +88,24 @@ def test_in_mujoco_the_observer_removes_most_of_a_mismatched_robots_y_error(plan
         assert len(errors) >= 1400, (bw, res.reason)
         rms.append(float(np.sqrt(np.mean(np.square(errors)))))
     assert rms[1] < rms[0] / 5, rms
+
+
+def test_the_walks_observer_is_fed_once_a_sample_and_renewed_each_single_support(plan):
+    """SupportObserver: bandwidth 0 gives no torque; a second call at the same sample time (a segment
+    switch re-evaluates the controller) does not fold the measurement in twice; start() drops it."""
+    from semiquad.walk.disturbance_observer import SupportObserver
+
+    orb = _segment(plan)
+    q, dq, u = np.array(orb.cs.q(float(orb.theta0))), np.zeros(orb.robot.n), np.ones(orb.robot.n - 1)
+    assert SupportObserver(0.0, DT).torque(0.0, orb.robot, orb.cs, q, dq, u) is None
+    hook = SupportObserver(50.0, DT)
+    hook.torque(0.0, orb.robot, orb.cs, q, dq, u)
+    first = hook.observer
+    hook.torque(DT, orb.robot, orb.cs, q, dq + 0.1, u)
+    once = hook.observer.estimate.copy()
+    hook.torque(DT, orb.robot, orb.cs, q, dq + 0.1, u)
+    assert hook.observer is first and np.array_equal(hook.observer.estimate, once) and np.any(once != 0)
+    hook.start()
+    assert hook.observer is None
+    hook.torque(2 * DT, orb.robot, orb.cs, q, dq, u)
+    assert hook.observer is not first and np.array_equal(hook.observer.estimate, np.zeros(orb.robot.n))

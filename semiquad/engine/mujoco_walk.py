@@ -53,7 +53,7 @@ from semiquad.model.params import RobotParams
 from semiquad.progress import Progress, cancelled, report
 from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
-from semiquad.walk.disturbance_observer import DisturbanceObserver
+from semiquad.walk.disturbance_observer import SupportObserver
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
@@ -87,8 +87,7 @@ class _Walker:
                  warm_starts: dict[int, NDArray[np.float64]], lead_in: float, velocity_noise: float, unbias: bool,
                  observer: float):
         self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
-        self.observer_bandwidth, self.observed_at = observer, -1.0
-        self.obs: DisturbanceObserver | None = None
+        self.observer = SupportObserver(observer, dt)  # semiquad.walk.disturbance_observer
         self.since = np.zeros(4)  # the joint torques applied from the previous measurement to this one
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
@@ -126,7 +125,7 @@ class _Walker:
         self.x_perp = np.zeros(2 * p.robot.n - 1)
         self.speed_var = theta_speed_variance(self.stance, self.velocity_noise) if self.unbias else 0.0
         self.miss: MissedLanding | None = None
-        self.obs = None
+        self.observer.start()
 
     def start_double(self, t: float, meas: Measurement) -> None:
         p, m = self.plan, self.plan.model
@@ -178,10 +177,6 @@ class _Walker:
         ctrl = p.controllers[k]
         orb = ctrl.orbit
         q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
-        if self.observer_bandwidth > 0 and self.lifted and self.observed_at != t:  # disturbance_observer
-            self.observed_at = t
-            self.obs = self.obs or DisturbanceObserver(orb.robot, self.observer_bandwidth, self.dt)
-            self.obs.observe(q, dq, joint_torques(self.since, self.stance))
         dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
         aim = p.landing(k)
         qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
@@ -193,8 +188,10 @@ class _Walker:
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:
             u = np.asarray(u) + self.miss.reach.servo(x)
-        if self.obs is not None and self.lifted:
-            u = np.asarray(u) + self.obs.compensation(orb.cs)
+        comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance)) if (
+            self.lifted) else None
+        if comp is not None:
+            u = np.asarray(u) + comp
         if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1
             self.switches.append(t)

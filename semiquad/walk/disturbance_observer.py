@@ -100,3 +100,34 @@ class DisturbanceObserver:
         self._calls += 1
         return self._held
 
+
+class SupportObserver:
+    """A walk's disturbance observer over its single supports (a :class:`DisturbanceObserver` each).
+
+    Made at the first sample the walk asks for it (after the swing foot's lift-off: the model leaves
+    out its contact force), fed once per sample time, dropped at the next single support
+    (:meth:`start`: another stance chain). ``bandwidth`` 0: no observer, no torque.
+    """
+
+    def __init__(self, bandwidth: float, dt: float):
+        self.bandwidth, self.dt = float(bandwidth), float(dt)
+        self.start()
+
+    def start(self) -> None:
+        """A new single support: the next call makes a new observer."""
+        self.observer: DisturbanceObserver | None = None
+        self._t = -math.inf
+
+    def torque(self, t: float, robot: Robot, cs: ConstraintSet, q: npt.ArrayLike, dq: npt.ArrayLike,
+               applied: npt.ArrayLike) -> NDArray[np.float64] | None:
+        """The compensation (n-1,) [N m] at sample time t [s] from the measured (q, dq) (n,) and the
+        torques (n-1,) applied since the previous sample (:meth:`DisturbanceObserver.observe`; once
+        per t), or None without an observer."""
+        if self.bandwidth <= 0:
+            return None
+        if self._t != t:
+            self._t = t
+            self.observer = self.observer or DisturbanceObserver(robot, self.bandwidth, self.dt)
+            self.observer.observe(q, dq, applied)
+        assert self.observer is not None
+        return self.observer.compensation(cs)

@@ -6,22 +6,17 @@ Prints the success rate, step-length errors, torques and the worst samples
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-from semiquad.cli.args import float_in
+from semiquad.cli.mujoco_options import add_controller_options, landing
 
 
 def _cmd(args) -> int:
     from semiquad.engine.robustness import robustness
-    from semiquad.engine.sensing import NOISY_LANDING_DEPTH, NOISY_LANDING_DIRECTION
 
-    noisy = args.noise > 0 and args.estimate is not False  # the state estimate: a vertical 1 mm aim by default
-    args.landing_depth = args.landing_depth if args.landing_depth is not None else (
-        NOISY_LANDING_DEPTH if noisy else 0.0)
-    args.landing_aim = args.landing_aim or (NOISY_LANDING_DIRECTION if noisy else "knee")
+    args.landing_depth, args.landing_aim = landing(args)
     rep = robustness(
         args.samples, steps=args.steps, size=args.size, push=args.push, terrain=args.terrain, seed=args.seed,
         rate=args.rate, noise=args.noise, delay=args.delay, landing_depth=args.landing_depth,
@@ -61,16 +56,7 @@ def register_cli(sub) -> None:
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     p.add_argument("--noise", type=float, default=0.0, help="measurement noise std [rad, m]")
     p.add_argument("--delay", action="store_true", help="one-sample measurement delay")
-    p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=None,
-                   help="the walk's landing aim below the ground [m] (default 0: the gait's touchdown; 0.001 with "
-                        "--noise)")
-    p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
-                   help="bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
-    p.add_argument("--landing-aim", choices=["knee", "vertical"], default=None,
-                   help="the landing aim by the swing knee alone (default) or hip and knee, straight down (the "
-                        "default with --noise)")
-    p.add_argument("--estimate", action=argparse.BooleanOptionalAction, default=None,
-                   help="feed the controller a model-based state estimate (default: with --noise)")
+    add_controller_options(p)
     p.add_argument("--workers", type=int, default=2, help="processes (0: in this process; default 2)")
     p.add_argument("--json", help="write the report as JSON to this file")
     p.set_defaults(func=_cmd)

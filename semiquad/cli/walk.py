@@ -9,7 +9,6 @@ multipliers (:func:`semiquad.walk.return_map_multipliers`, ~20 two-step walks: m
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from semiquad.cli.args import float_in, int_in, seed_int
+from semiquad.cli.mujoco_options import add_controller_options, landing
 
 
 def walk_report(
@@ -228,11 +228,7 @@ def _print_mujoco(rep: dict) -> None:
 
 def _cmd_walk(args) -> int:
     if args.engine == "mujoco":
-        from semiquad.engine.sensing import NOISY_LANDING_DEPTH, NOISY_LANDING_DIRECTION
-
-        noisy = args.noise > 0 and args.estimate is not False  # the state estimate: a vertical 1 mm aim by default
-        depth = args.landing_depth if args.landing_depth is not None else (NOISY_LANDING_DEPTH if noisy else 0.0)
-        aim = args.landing_aim or (NOISY_LANDING_DIRECTION if noisy else "knee")
+        depth, aim = landing(args)
         rep = mujoco_report(steps=args.steps, rate=args.rate, noise=args.noise, delay=args.delay, seed=args.seed,
                             controller=args.controller, lead_in=args.lead_in, landing_depth=depth,
                             landing_direction=aim, observer=args.observer, estimate=args.estimate,
@@ -275,17 +271,7 @@ def register_cli(sub) -> None:
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
     p.add_argument("--lead-in", type=float_in(0.0, 4.5), default=None,
                    help="MuJoCo: seconds of each double support run by the lead-in tracker (default 0.1; 0: none)")
-    p.add_argument("--landing-depth", type=float_in(0.0, 0.05), default=None,
-                   help="aim each step's last segment's swing foot this far below the ground [m] (default 0; "
-                        "0.001 for a MuJoCo walk with --noise)")
-    p.add_argument("--observer", type=float_in(0.0, 1000.0), default=0.0,
-                   help="MuJoCo: bandwidth [1/s] of the single supports' disturbance observer (default 0: none)")
-    p.add_argument("--landing-aim", choices=["knee", "vertical"], default=None,
-                   help="MuJoCo: how the landing aim lowers the foot: the swing knee alone (default) or hip and "
-                        "knee, straight down (the default with --noise)")
-    p.add_argument("--estimate", action=argparse.BooleanOptionalAction, default=None,
-                   help="MuJoCo: feed the controller a model-based state estimate, a Kalman filter told the noise "
-                        "(default: with --noise)")
+    add_controller_options(p, prefix="MuJoCo: ")
     p.add_argument("--unlimited-torque", dest="saturate", action="store_false",
                    help="own model: motors without the robot file's torque limits (by default they have them, "
                         "as MuJoCo's do)")

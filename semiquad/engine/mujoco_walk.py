@@ -188,10 +188,9 @@ class _Walker:
         self.x_perp = x
         if self.miss is not None and self.miss.reach is not None:
             u = np.asarray(u) + self.miss.reach.servo(x)
-        comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance)) if (
-            self.lifted) else None
-        if comp is not None:
-            u = np.asarray(u) + comp
+        if self.lifted and self.observer.bandwidth > 0:  # off: nothing on the hot path
+            comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance))
+            u = np.asarray(u) + (0.0 if comp is None else comp)
         if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
             self.j += 1
             self.switches.append(t)
@@ -302,7 +301,7 @@ def walk_mujoco(
             measurement; None: when the sensors are noisy (noise or velocity_noise > 0).
         observer: bandwidth [1/s] of the single supports' disturbance observer
             (:mod:`semiquad.walk.disturbance_observer`: the torque that cancels the y'' the model
-            leaves on a mismatched robot, estimated from the measured velocities); 0: none.
+            leaves on a mismatched robot, estimated from the velocities the controller reads); 0: none.
         seed: seeds the noise.
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].

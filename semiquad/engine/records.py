@@ -134,6 +134,8 @@ class Recorder:
 
     def add(self, t: float, X: NDArray[np.float64], u: NDArray[np.float64], F_hind: NDArray[np.float64],
             F_front: NDArray[np.float64], phase: str) -> None:
+        """One row: time [s], the true X (7,), the applied torques (4,) [N m], the measured reactions
+        (2,) [N] and the phase's label."""
         r = self.rows
         for k, v in (("t", t), ("X", X), ("u", u), ("Fh", F_hind), ("Ff", F_front), ("ph", phase)):
             r[k].append(v)

@@ -15,12 +15,23 @@ from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import Measurement, MujocoPlant
 from semiquad.model.floating import Contact
+from semiquad.walk.landing import AimDirection
 from semiquad.walk.state_estimator import StateEstimator
 
 NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim the CLI designs a walk on noisy sensors with (the estimate on)
-NOISY_LANDING_DIRECTION = "vertical"  # straight down: measured at noise 1e-3 rad with the estimate, 20 steps
-#                                      on 9 of 12 seeds (the knee aim: 4 of 6; no aim: 3, 13 and 1 steps on 3 seeds;
-#                                      docs/mujoco.md)
+# straight down: measured at noise 1e-3 rad with the estimate, 20 steps on 9 of 12 seeds (the knee aim:
+# 4 of 6; no aim: 3, 13 and 1 steps on 3 seeds; docs/mujoco.md)
+NOISY_LANDING_DIRECTION: AimDirection = "vertical"
+
+
+def noisy_landing(noise: float, estimate: bool | None, depth: float | None,
+                  direction: AimDirection | None) -> tuple[float, AimDirection]:
+    """The landing aim (depth [m], direction) a walk is designed with where the caller left them None:
+    NOISY_LANDING_* for noisy sensors read through the state estimate (``estimate`` not False),
+    else the gait's own touchdown (0, 'knee')."""
+    noisy = noise > 0 and estimate is not False
+    return (depth if depth is not None else (NOISY_LANDING_DEPTH if noisy else 0.0),
+            direction or (NOISY_LANDING_DIRECTION if noisy else "knee"))
 
 
 class Sensors:
@@ -33,6 +44,7 @@ class Sensors:
         self.delay, self.estimator = delay, estimator
         self.prev = first
         self.torques: list[NDArray[np.float64] | None] = [None, None]  # applied over the last two periods
+        self._zero = np.zeros(4)  # the torque before any was applied (never written)
 
     def sample(self, contact: Contact) -> tuple[Measurement, Measurement]:
         """(now, seen): the sensors at this instant, and what the controller is given; ``contact``:
@@ -43,7 +55,7 @@ class Sensors:
         est = self.estimator
         if est is None:
             return now, seen
-        zero = np.zeros(4)
+        zero = self._zero
         t0, t1 = (u if u is not None else zero for u in self.torques)
         if self.delay:  # seen is the previous instant's: t0 led to it, t1 has acted since
             # the first two seen measurements are both of t = 0: no prediction between them, and none
@@ -58,7 +70,7 @@ class Sensors:
         """The joint torques (4,) [N m] the plant applied from the previous seen instant to this one
         (with the estimator the seen instant is the present one, its delay compensated)."""
         u = self.torques[0] if self.delay and self.estimator is None else self.torques[1]
-        return np.zeros(4) if u is None else u
+        return self._zero if u is None else u
 
     def applied(self, u: NDArray[np.float64]) -> None:
         """Record the torques (4,) [N m] the plant applied over this control period."""

@@ -72,12 +72,17 @@ class LandingAim:
     delta: float
     delta_prev: float = 0.0
 
+    def ramp(self, theta: float, dtheta: float) -> tuple[float, float]:
+        """(s(u), d/dt of it [1/s]) at (theta [rad], dtheta [rad/s]): the fraction of the shift taken."""
+        w = self.theta_e - self.theta_a
+        v, dv = smoothstep((theta - self.theta_a) / w)
+        return v, dv * dtheta / w
+
     def offset(self, theta: float, dtheta: float) -> tuple[float, float]:
         """(delta s(u), d/dt of it) of q_n at (theta [rad], dtheta [rad/s]); q_{n-1}'s are the same
         with delta_prev."""
-        w = self.theta_e - self.theta_a
-        v, dv = smoothstep((theta - self.theta_a) / w)
-        return self.delta * v, self.delta * dv * dtheta / w
+        v, rate = self.ramp(theta, dtheta)
+        return self.delta * v, self.delta * rate
 
     def shift(
         self, q: npt.ArrayLike, dq: npt.ArrayLike
@@ -86,9 +91,7 @@ class LandingAim:
         q_{n-1} and q_n."""
         q = np.array(q, dtype=float)
         dq = np.array(dq, dtype=float)
-        w = self.theta_e - self.theta_a
-        v, dv = smoothstep((float(q[0]) - self.theta_a) / w)
-        rate = dv * float(dq[0]) / w
+        v, rate = self.ramp(float(q[0]), float(dq[0]))
         q[-1] -= self.delta * v
         dq[-1] -= self.delta * rate
         if self.delta_prev:

@@ -1,10 +1,14 @@
 """The MuJoCo walk loop's fast paths equal the plain ones (issue 15): the contact forces from MuJoCo's
-arrays equal ``mj_contactForce`` per contact and per foot, and the plain-float stance coordinates equal
+arrays equal ``mj_contactForce`` per contact, the feet's from the MJCF's contact sensors equal their
+sums, the sensors' knee, hip and foot points and the shins' rotation equal MuJoCo's body and site
+frames, and the plain-float stance coordinates equal
 numpy's bit for bit. (The whole loop was checked bit for bit against a frozen copy of the loop before
 its speed work when that work landed, commit 35757b4; the loop has changed on purpose since: the
 lead-in tracker and the slide check.)"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -56,6 +60,28 @@ def test_contact_forces_equal_mj_contact_force(plan, semiquad_robot):
             most = max(most, plant.data.ncon)
         assert loaded > 20  # both feet carried load (the shipped pose tips back onto the hind foot)
         assert most == (2 if tiles is None else 3)
+
+
+def test_sensor_readout_equals_the_frames(plan, semiquad_robot):
+    """lowest_joint and feet_rolling (read from the MJCF's sensors) equal what MuJoCo's body and
+    site frames give (xpos of the shins' and thighs' origins, site_xpos of the feet, atan2 of the
+    shins' xmat), exactly, along a driven fall with contacts made and broken."""
+    X, _ = start_state(plan, semiquad_robot.params)
+    plant = MujocoPlant(semiquad_robot.params)
+    plant.reset(X, np.zeros(7))
+    m, d = plant.model, plant.data
+    bodies = [m.body(b).id for b in ("hind_shin", "hind_thigh", "front_thigh", "front_shin")]
+    sites = [m.site(f).id for f in ("hind_foot", "front_foot")]
+    low = []
+    for k in range(400):
+        plant.advance(np.array([3.0, -2.0, 1.0, -4.0]) * np.sin(k / 40.0), 1e-3)
+        assert plant.lowest_joint() == min(d.xpos[b, 2] for b in bodies)
+        xh, bh, xf, bf = plant.feet_rolling()
+        assert (xh, xf) == (d.site_xpos[sites[0], 0], d.site_xpos[sites[1], 0])
+        for beta, b in ((bh, bodies[0]), (bf, bodies[3])):
+            assert beta == math.atan2(d.xmat[b, 2], d.xmat[b, 0])
+        low.append(plant.lowest_joint())
+    assert max(low) - min(low) > 0.01  # the pose moved
 
 
 def _foot_forces_per_contact(plant: MujocoPlant) -> tuple[np.ndarray, np.ndarray]:

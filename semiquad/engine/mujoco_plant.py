@@ -20,7 +20,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.errors import SemiQuadError
-from semiquad.model.mjcf_floating import QPOS_OF_X, ContactSettings, floating_mjcf
+from semiquad.model.mjcf_floating import QPOS_OF_X, SENSOR_NAMES, ContactSettings, floating_mjcf
 from semiquad.model.params import RobotParams
 
 
@@ -74,11 +74,6 @@ class MujocoPlant:
         m = self.model
         self._feet = (m.geom("hind_foot").id, m.geom("front_foot").id)
         self._foot_sites = np.array([m.site("hind_foot").id, m.site("front_foot").id])
-        # joint points P1..P4 (knees and hips) are the origins of these bodies
-        self._joint_bodies = np.array([m.body(b).id for b in ("hind_shin", "hind_thigh", "front_thigh", "front_shin")])
-        self._joint_body_list = self._joint_bodies.tolist()
-        self._hind_site, self._front_site = self._foot_sites.tolist()
-        self._foot_bodies = [int(m.geom_bodyid[g]) for g in self._feet]
         self._radius = float(self.contact.foot_radius)
         self._platform = m.body("platform").id
         self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
@@ -89,7 +84,10 @@ class MujocoPlant:
         # mj_contactForce is then efc_force[adr : adr + dim] (no pyramid to decode, no adhesion to subtract)
         self._direct = (int(m.opt.cone) == int(mj.mjtCone.mjCONE_ELLIPTIC) and not np.any(m.geom_adhesion)
                         and not np.any(m.pair_adhesion))
-        self._dim3 = m.npair == 0 and bool(np.all(m.geom_condim == 3))  # every contact's dim is then 3
+        adr = [int(m.sensor(name).adr[0]) for name in SENSOR_NAMES]
+        if adr != list(range(0, 3 * len(SENSOR_NAMES), 3)):  # the readout's slices below rely on it
+            raise EngineError(f"the floating MJCF's sensors: expected {SENSOR_NAMES} of 3 values each in this "
+                              f"order, found addresses {adr}")
 
     @property
     def tau_max(self) -> NDArray[np.float64] | None:
@@ -123,11 +121,10 @@ class MujocoPlant:
     def feet_rolling(self) -> tuple[float, float, float, float]:
         """Each foot's centre x and its body's rotation about +y, (x_hind, beta_hind, x_front, beta_front)
         [m, rad]: a foot sphere of radius r that rolls without sliding moves its centre by r dbeta, so
-        dx - r dbeta (beta's change wrapped) is how far it slid."""
-        sx, xm = self.data.site_xpos, self.data.xmat
-        bh, bf = self._foot_bodies
-        return (float(sx[self._hind_site, 0]), math.atan2(float(xm[bh, 2]), float(xm[bh, 0])),
-                float(sx[self._front_site, 0]), math.atan2(float(xm[bf, 2]), float(xm[bf, 0])))
+        dx - r dbeta (beta's change wrapped) is how far it slid. From the sensors (the feet's points,
+        the shins' x and z axes: beta = atan2(z_x, x_x), xmat's first row)."""
+        s = self.data.sensordata[18:36].tolist()
+        return (s[0], math.atan2(s[9], s[6]), s[3], math.atan2(s[15], s[12]))
 
     def slide(self, anchor: tuple[float, float, float, float]) -> tuple[float, float]:
         """How far each foot (hind, front) slid since :meth:`feet_rolling` read ``anchor`` [m]: its
@@ -149,9 +146,9 @@ class MujocoPlant:
         return out
 
     def lowest_joint(self) -> float:
-        """Height of the lowest knee or hip P1..P4 [m]."""
-        xpos = self.data.xpos.tolist()
-        return min(xpos[b][2] for b in self._joint_body_list)
+        """Height of the lowest knee or hip P1..P4 [m] (from the sensors)."""
+        s = self.data.sensordata[6:18].tolist()
+        return min(s[2], s[5], s[8], s[11])
 
     def contact_forces(self) -> NDArray[np.float64]:
         """Each contact's force on its foot in world axes (x, y, z) (ncon, 3) [N], from MuJoCo's constraint
@@ -179,28 +176,11 @@ class MujocoPlant:
                 fr[2] * f0 + fr[5] * f1 + fr[8] * f2)
 
     def foot_forces_floats(self) -> tuple[float, float, float, float]:
-        """Ground reactions (Fx_hind, Fy_hind, Fx_front, Fy_front) [N] as :meth:`foot_forces`, plain floats."""
-        d = self.data
-        n = d.ncon
-        if n == 0:
-            return 0.0, 0.0, 0.0, 0.0
-        con = d.contact
-        geom = con.geom.tolist()
-        adr = con.efc_address.tolist()
-        dim = [3] * n if self._dim3 else con.dim.tolist()
-        frame = con.frame.tolist()
-        hind, front = self._feet
-        F = [0.0, 0.0, 0.0, 0.0]
-        for i in range(n):
-            g1, g2 = geom[i]
-            for k, g in ((0, hind), (2, front)):
-                if g1 == g or g2 == g:
-                    wx, _, wz = self._contact_force(i, adr[i], dim[i], frame[i])
-                    if wz < 0:  # the force on geom2 from geom1; the ground pushes the foot up
-                        wx, wz = -wx, -wz
-                    F[k] += wx
-                    F[k + 1] += wz
-        return F[0], F[1], F[2], F[3]
+        """Ground reactions (Fx_hind, Fy_hind, Fx_front, Fy_front) [N] as :meth:`foot_forces`, plain floats:
+        MuJoCo's contact sensors (each foot's net contact force, which it reports as the foot's force on
+        the ground, hence the sign)."""
+        s = self.data.sensordata[:6].tolist()
+        return -s[0] + 0.0, -s[2] + 0.0, -s[3] + 0.0, -s[5] + 0.0  # + 0.0: no -0.0 without contact
 
     def foot_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Ground reactions on the hind and the front foot [Fx, Fy] (2,) each [N], from MuJoCo's contacts
@@ -238,13 +218,16 @@ class MujocoPlant:
         self._mj.mj_step(self.model, d, n)
         return u
 
-    def unstable(self) -> str | None:
+    def unstable(self, max_speed: float = math.inf) -> str | None:
         """Why the simulation is no longer trustworthy (non-finite state, MuJoCo's instability
-        warning), or None."""
+        warning, a joint or base speed over ``max_speed`` [m/s, rad/s]), or None."""
         d = self.data
-        finite = math.isfinite(sum(d.qpos.tolist()) + sum(d.qvel.tolist()))  # a finite sum has finite terms
+        qvel = d.qvel.tolist()
+        finite = math.isfinite(sum(d.qpos.tolist()) + sum(qvel))  # a finite sum has finite terms
         if not finite and not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             return "the state is not finite"
         if d.warning[self._badqacc].number > 0:
             return "MuJoCo reported an unstable acceleration"
+        if max(map(abs, qvel)) > max_speed:
+            return f"a speed passed {max_speed:g}"
         return None

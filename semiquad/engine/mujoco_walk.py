@@ -229,9 +229,9 @@ class _Walker:
     def observe(self, t: float, meas: Measurement, u: NDArray[np.float64]) -> None:
         """Per-sample checks on the true state and the step's statistics; u: the applied torques."""
         pl = self.plant
-        why = pl.unstable()
-        if why is not None or max(map(abs, pl.data.qvel.tolist())) > MAX_SPEED:
-            raise _Stop("diverged", f"step {self.n}, t = {t:.3f} s: {why or 'a speed passed 1e3'}")
+        why = pl.unstable(MAX_SPEED)
+        if why is not None:
+            raise _Stop("diverged", f"step {self.n}, t = {t:.3f} s: {why}")
         if pl.lowest_joint() < FALL_HEIGHT:
             raise _Stop("fell", f"step {self.n}, t = {t:.3f} s: a knee or hip reached the ground")
         sl = pl.slide(self.anchor)  # rolling of the foot spheres excluded

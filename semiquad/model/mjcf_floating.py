@@ -24,6 +24,9 @@ timestep, MuJoCo's rule for a stable contact spring), critically damped: a 62 N 
 two feet sinks ~ 0.1 mm. solimp = (0.95, 0.99, 0.001): the impedance reaches 0.99 within 1 mm of
 penetration, so the contact is stiff from the start. Integrator: implicitfast, timestep 0.5 ms.
 
+Sensors. The contact forces, the knees', hips' and feet's points and the shins' axes, for the plant's
+readout (:data:`SENSOR_NAMES`).
+
 Limits. ``ctrlrange`` and ``actuatorfrcrange`` = +-tau_max (robot file), joint ranges
 q_min + pi .. q_max + pi on qh (q_{k+1} = qh_k - pi), when the file gives them.
 """
@@ -57,6 +60,24 @@ class ContactSettings:
     solref: tuple[float, float] = (0.004, 1.0)
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     integrator: str = "implicitfast"
+
+
+#: What the plant reads each control sample, computed by MuJoCo in its forward pass (so, like
+#: ``xpos`` and ``efc_force``, at the start of the last substep): each foot's net contact force
+#: (the force of the foot on the ground, world axes), the knees' and hips' points (P1..P4: the
+#: shin and thigh bodies' origins: objtype 'xbody', the body frame, where 'body' is the inertial
+#: one), the feet's points and the shins' x and z axes (the foot spheres' rotation). :data:`SENSOR_NAMES` lists them in ``sensordata``'s order, 3 values each.
+SENSOR_NAMES = ("hind_contact", "front_contact", "P1", "P2", "P3", "P4", "hind_foot_point", "front_foot_point",
+                "hind_shin_x", "hind_shin_z", "front_shin_x", "front_shin_z")
+_SENSORS = [
+    *(f'    <contact name="{f}_contact" geom1="{f}_foot" data="force" reduce="netforce" num="1"/>'
+      for f in ("hind", "front")),
+    *(f'    <framepos name="P{k + 1}" objtype="xbody" objname="{b}"/>'
+      for k, b in enumerate(("hind_shin", "hind_thigh", "front_thigh", "front_shin"))),
+    *(f'    <framepos name="{f}_foot_point" objtype="site" objname="{f}_foot"/>' for f in ("hind", "front")),
+    *(f'    <frame{a}axis name="{f}_shin_{a}" objtype="xbody" objname="{f}_shin"/>'
+      for f in ("hind", "front") for a in ("x", "z")),
+]
 
 
 def _f(x: float) -> str:
@@ -175,5 +196,5 @@ def floating_mjcf(
     for k, name in enumerate(JOINTS):
         rng = f' ctrllimited="true" ctrlrange="{_f(-tau[k])} {_f(tau[k])}"' if tau is not None else ""
         L.append(f'    <motor name="u_{name}" joint="{name}" gear="1"{rng}/>')
-    L += ["  </actuator>", "</mujoco>"]
+    L += ["  </actuator>", "  <sensor>", *_SENSORS, "  </sensor>", "</mujoco>"]
     return "\n".join(L) + "\n"

@@ -66,7 +66,8 @@ class ContactSettings:
 #: ``xpos`` and ``efc_force``, at the start of the last substep): each foot's net contact force
 #: (the force of the foot on the ground, world axes), the knees' and hips' points (P1..P4: the
 #: shin and thigh bodies' origins: objtype 'xbody', the body frame, where 'body' is the inertial
-#: one), the feet's points and the shins' x and z axes (the foot spheres' rotation). :data:`SENSOR_NAMES` lists them in ``sensordata``'s order, 3 values each.
+#: one), the feet's points and the shins' x and z axes (the foot spheres' rotation).
+#: :data:`SENSOR_NAMES` lists them in ``sensordata``'s order, 3 values each.
 SENSOR_NAMES = ("hind_contact", "front_contact", "P1", "P2", "P3", "P4", "hind_foot_point", "front_foot_point",
                 "hind_shin_x", "hind_shin_z", "front_shin_x", "front_shin_z")
 _SENSORS = [

@@ -12,7 +12,7 @@ from semiquad.walk import design_walk
 from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
 from semiquad.walk.cycle import holdable_start
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
-from semiquad.walk.lead_in_tracker import design_lead_in_tracker
+from semiquad.walk.lead_in_tracker import LeadIn, design_lead_in_tracker
 from semiquad.walk.stance import stance_coordinates
 
 
@@ -124,3 +124,57 @@ def test_bad_settings_are_refused(touchdown):
                dict(duration=0.3, q_weight=-1.0)):
         with pytest.raises(DoubleSupportError):
             design_lead_in_tracker(robot, "hind", ds, **kw)
+    for kw in (dict(duration=0.3, start=-0.1), dict(duration=0.3, start=ds.duration - 0.2)):
+        with pytest.raises(DoubleSupportError):
+            design_lead_in_tracker(robot, "hind", ds, **kw)
+    for kw in (dict(least=0.0), dict(least=0.3, most=0.2), dict(least=0.1, chunk=0.0)):
+        with pytest.raises(DoubleSupportError):
+            LeadIn(robot, "hind", ds, **kw)
+
+
+def test_a_later_start_tracks_the_plan_from_there(touchdown):
+    """A tracker designed from plan time 0.2 s samples the plan's reference from there, and its gains
+    equal those of one designed from 0 over the same end (the recursion runs back from the same
+    DARE), to the sampling's round-off."""
+    plan, robot, ds = touchdown
+    whole = design_lead_in_tracker(robot, "hind", ds, 0.3)
+    late = design_lead_in_tracker(robot, "hind", ds, 0.1, start=0.2)
+    assert (late.start, late.end, late.duration) == (pytest.approx(0.2), pytest.approx(0.3), pytest.approx(0.1))
+    np.testing.assert_allclose(late.t, whole.t[200:], atol=1e-12)
+    np.testing.assert_allclose(late.q, whole.q[200:], atol=1e-9)
+    np.testing.assert_allclose(late.u, whole.u[200:], atol=1e-6)
+    np.testing.assert_allclose(late.K, whole.K[200:], rtol=1e-6, atol=1e-6 * np.abs(whole.K).max())
+    X, dX = ds.reference(0.25)[:2]
+    np.testing.assert_allclose(late.torque(0.25, X, dX), whole.torque(0.25, X, dX), atol=1e-6)
+
+
+def test_the_lead_in_runs_on_while_the_landed_foot_is_off_the_ground(touchdown):
+    """LeadIn: the first tracker's torque up to ``least`` whatever the force; with the landed foot
+    down, the hand-over at the first sample from ``least`` on; with it off the ground, extensions
+    of ``chunk`` that continue the plan (each from where the last ended), the hand-over at the first
+    sample it touches; at ``most`` the hand-over whatever the force."""
+    plan, robot, ds = touchdown
+    first = design_lead_in_tracker(robot, "hind", ds, 0.1)
+    dt = 1e-3
+
+    def run(force, most=1.2):
+        lead = LeadIn(robot, "hind", ds, 0.1, most=most)
+        for k in range(2000):
+            s = k * dt
+            X, dX = ds.reference(s)[:2]
+            dX = dX + 0.01  # off the reference: the feedback acts
+            u = lead.torque(s, X, dX, force(s))
+            if s < 0.1 - 1e-9:
+                assert np.array_equal(u, first.torque(s, X, dX))
+            if u is None:
+                return lead, s
+        raise AssertionError("never handed over")
+
+    down, s = run(lambda s: 5.0)
+    assert s == pytest.approx(0.1) and down.extensions == 0 and down.handed_over == s
+    assert run(lambda s: 0.0 if s < 0.1 else 5.0)[1] == pytest.approx(0.1)
+    air, s = run(lambda s: 0.0 if s < 0.337 else 5.0)
+    assert s == pytest.approx(0.337) and air.extensions == 3
+    assert air.tracker.start == pytest.approx(0.3) and air.tracker.end == pytest.approx(0.4)
+    stuck, s = run(lambda s: 0.0, most=0.65)
+    assert s == pytest.approx(0.65) and stuck.extensions == 6 and stuck.tracker.end == pytest.approx(0.65)

@@ -19,8 +19,9 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
 * double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan of
   :func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` from the measured touchdown pose to
   :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
-  ``ds_duration + ds_settle`` (the plan's); then the next single support, its swing foot still
-  down until its contact force vanishes (lift-off, measured).
+  ``ds_duration + ds_settle`` (the plan's), its first ``lead_in`` seconds (longer while the landed
+  foot is off the ground) under :class:`semiquad.walk.lead_in_tracker.LeadIn`; then the next single
+  support, its swing foot still down until its contact force vanishes (lift-off, measured).
 
 Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as the own model's check;
 the links are lines without knee geometry, and the double-support plans keep every joint >= 5 mm up
@@ -44,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
-from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push, Recorder
+from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push, Recorder, StepStats
 from semiquad.engine.sensing import Sensors
 from semiquad.engine.start import start_state
 from semiquad.model.floating import Contact
@@ -56,7 +57,7 @@ from semiquad.walk.cycle import WalkError, holdable_start
 from semiquad.walk.disturbance_observer import SupportObserver
 from semiquad.walk.double_support import DoubleSupportController
 from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
-from semiquad.walk.lead_in_tracker import LeadInTracker, design_lead_in_tracker
+from semiquad.walk.lead_in_tracker import LeadIn
 from semiquad.walk.missed_landing import MissedLanding
 from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
@@ -71,6 +72,7 @@ FALL_HEIGHT = 0.0  # [m]: a knee or hip this low has reached the ground
 AIRBORNE_TIME = 0.02  # [s]: the stance foot unloaded this long has left the ground
 SLIP_LIMIT = 0.005  # [m]: a supporting foot that slides this far has slipped
 LEAD_IN = 0.1  # [s]: the first part of each double support run by the lead-in tracker (semiquad.walk.lead_in_tracker)
+LEAD_IN_MOST = 1.2  # [s]: and how long it may run while the landed foot is off the ground (LeadIn)
 MAX_SPEED = 1e3
 
 
@@ -91,16 +93,13 @@ class _Walker:
         self.since = np.zeros(4)  # the joint torques applied from the previous measurement to this one
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
-        self.tracker: LeadInTracker | None = None
+        self.lead: LeadIn | None = None
         self.warm = warm_starts
         self.steps: list[MujocoStep] = []
         self.n = 0
         self.touchdowns = 0  # touchdowns reached (a step whose double support failed counts too)
         self.rec = Recorder()
         self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
-        tau = plant.tau_max
-        self.tau_sat = None if tau is None else (tau - 1e-12).tolist()  # a torque this large is saturated
-        self.tau_uniform = self.tau_sat is not None and len(set(self.tau_sat)) == 1
 
     # --- phases -----------------------------------------------------------------------------------
 
@@ -120,7 +119,7 @@ class _Walker:
         self.lifted = F[self.wi][1] < F_OFF
         self.unloaded_since: float | None = None
         self.switches: list[float] = []
-        self.stats = dict(slip=0.0, fr=0.0, umax=0.0, sat=0, k=0)
+        self.stats = StepStats(self.plant.tau_max, F_ON)
         self.t_limit = t + 3.0 * p.nominal_single_support_time(self.gs)
         self.x_perp = np.zeros(2 * p.robot.n - 1)
         self.speed_var = theta_speed_variance(self.stance, self.velocity_noise) if self.unbias else 0.0
@@ -145,7 +144,8 @@ class _Walker:
             raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
         if self.lead_in > 0:
             robot = p.gait.segments[self.segs[-1]].robot  # the stance chain the step ran on
-            self.tracker = design_lead_in_tracker(robot, self.stance, ds_plan, min(self.lead_in, ds_plan.duration))
+            self.lead = LeadIn(robot, self.stance, ds_plan, self.lead_in, most=max(LEAD_IN_MOST, self.lead_in),
+                               off=F_OFF)
         self.plan_wall += time.perf_counter() - t0
         self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
         self.phase = "DS"
@@ -168,10 +168,10 @@ class _Walker:
                 if self.n >= self.n_steps:
                     raise _Stop("ok", f"{self.n_steps} steps walked")
                 self.start_single(t, meas)
-            elif self.tracker is not None and t - self.t_td < self.tracker.duration:
-                return self.tracker.torque(t - self.t_td, meas.X, meas.dX)
             else:
-                return self.ds.command(t - self.t_td, meas.X, meas.dX).u
+                s, lead, F = t - self.t_td, self.lead, (meas.F_hind, meas.F_front)[self.wi]  # the landed foot's
+                u = None if lead is None else lead.torque(s, meas.X, meas.dX, float(F[1]))  # force: how long it runs
+                return self.ds.command(s, meas.X, meas.dX).u if u is None else u
         p = self.plan
         k = self.segs[self.j]
         ctrl = p.controllers[k]
@@ -238,28 +238,14 @@ class _Walker:
         drift = abs(sl[self.si]) if self.phase == "SS" else max(abs(sl[0]), abs(sl[1]))
         if drift > SLIP_LIMIT:
             raise _Stop("slipped", f"step {self.n}, t = {t:.3f} s: a supporting foot slid {1e3 * drift:.1f} mm")
-        s = self.stats
-        s["slip"] = max(s["slip"], drift)
-        for F in (meas.F_hind.tolist(), meas.F_front.tolist()):
-            if F[1] > F_ON:
-                s["fr"] = max(s["fr"], abs(F[0]) / F[1])
-        ul = u.tolist()
-        finite = math.isfinite(sum(ul))
-        big = max(map(abs, ul)) if finite else float(np.max(np.abs(u)))  # np.max's NaN, which max() drops
-        s["umax"] = max(s["umax"], big)
-        s["k"] += 1
-        sat = self.tau_sat
-        if sat is not None and (big >= sat[0] if finite and self.tau_uniform else
-                                any(abs(a) >= b for a, b in zip(ul, sat))):
-            s["sat"] += 1
+        self.stats.add(drift, meas.F_hind, meas.F_front, u)
 
     def end_step(self, t: float) -> None:
         """Close the pending step's record at the end of its double support (time t)."""
-        s = self.stats
         self.steps.append(MujocoStep(
-            **self.pending,  # type: ignore[arg-type]  # the fields recorded at touchdown, by name
-            t_end=t, stance_slip=s["slip"], max_friction_ratio=s["fr"], max_torque=s["umax"],
-            saturated=s["sat"] / max(s["k"], 1),
+            **self.pending, **self.stats.fields(),  # type: ignore[arg-type]  # the fields by name
+            t_end=t,
+            lead_in=0.0 if self.lead is None else (self.lead.handed_over or t - self.t_td),
         ))
 
 

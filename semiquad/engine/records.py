@@ -5,6 +5,7 @@ Units: t [s], lengths [m], angles [rad], speeds [m/s], forces [N], torques [N m]
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal, NamedTuple
 
@@ -36,7 +37,9 @@ class MujocoStep(NamedTuple):
     touchdown for the last segment's orbit, from the measurement; segment_switches: the times of
     the in-step constraint switches [s]; missed_landings: how often the swing foot turned back above
     the ground before it landed; reached: whether it then reached down
-    (:class:`semiquad.walk.missed_landing.MissedLanding`). Build with keywords.
+    (:class:`semiquad.walk.missed_landing.MissedLanding`); lead_in: how long the lead-in tracker ran
+    in the double support [s] (longer than the walk's ``lead_in`` while the landed foot was off the
+    ground, :class:`semiquad.walk.lead_in_tracker.LeadIn`). Build with keywords.
     """
 
     index: int  # type: ignore[assignment]  # shadows tuple.index: the step table's first column
@@ -55,6 +58,7 @@ class MujocoStep(NamedTuple):
     segment_switches: tuple[float, ...]
     missed_landings: int = 0
     reached: bool = False
+    lead_in: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +128,42 @@ class MujocoWalkResult:
                 for r in self.steps
             ],
         }
+
+
+class StepStats:
+    """A step's running statistics (the fields of :class:`MujocoStep` that are maxima or shares over its
+    control samples): slip [m], fr (|Fx|/Fy of a loaded foot), umax [N m], sat (saturated samples), k
+    (samples). ``tau_max``: the motors' limits (4,) [N m] or None; ``loaded``: a foot carries load
+    above this normal force [N]."""
+
+    def __init__(self, tau_max: NDArray[np.float64] | None, loaded: float):
+        self.slip = self.fr = self.umax = 0.0
+        self.sat = self.k = 0
+        self.loaded = loaded
+        self.tau_sat = None if tau_max is None else (tau_max - 1e-12).tolist()  # a torque this large is saturated
+        self.tau_uniform = self.tau_sat is not None and len(set(self.tau_sat)) == 1
+
+    def add(self, drift: float, F_hind: NDArray[np.float64], F_front: NDArray[np.float64],
+            u: NDArray[np.float64]) -> None:
+        """One sample: the supporting feet's slide [m], the measured reactions (2,) [N], the applied torques (4,)."""
+        self.slip = max(self.slip, drift)
+        for F in (F_hind.tolist(), F_front.tolist()):
+            if F[1] > self.loaded:
+                self.fr = max(self.fr, abs(F[0]) / F[1])
+        ul = u.tolist()
+        finite = math.isfinite(sum(ul))
+        big = max(map(abs, ul)) if finite else float(np.max(np.abs(u)))  # np.max's NaN, which max() drops
+        self.umax = max(self.umax, big)
+        self.k += 1
+        sat = self.tau_sat
+        if sat is not None and (big >= sat[0] if finite and self.tau_uniform else
+                                any(abs(a) >= b for a, b in zip(ul, sat))):
+            self.sat += 1
+
+    def fields(self) -> dict[str, float]:
+        """The step record's fields: stance_slip, max_friction_ratio, max_torque, saturated."""
+        return dict(stance_slip=self.slip, max_friction_ratio=self.fr, max_torque=self.umax,
+                    saturated=self.sat / max(self.k, 1))
 
 
 class Recorder:

@@ -73,11 +73,22 @@ class LeadInTracker:
 
     @property
     def duration(self) -> float:
+        """How long it tracks [s] (from :attr:`start` to :attr:`end`)."""
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def start(self) -> float:
+        """The plan time it starts at [s] (0: the touchdown)."""
+        return float(self.t[0])
+
+    @property
+    def end(self) -> float:
+        """The plan time it ends at [s]."""
         return float(self.t[-1])
 
     def _at(self, t: float) -> tuple[int, float]:
         dt = float(self.t[1] - self.t[0])
-        k = min(max(int(t / dt), 0), len(self.t) - 2)
+        k = min(max(int((t - float(self.t[0])) / dt), 0), len(self.t) - 2)
         return k, min(max((t - float(self.t[k])) / dt, 0.0), 1.0)
 
     def chain_torque(self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike) -> NDArray[np.float64]:
@@ -105,23 +116,27 @@ def design_lead_in_tracker(
     q_weight: float = 100.0,
     dq_weight: float = 10.0,
     r: float = 1.0,
+    start: float = 0.0,
 ) -> LeadInTracker:
-    """The LQR of the plan's first ``duration`` [s] on the chain standing on ``stance`` (module doc).
+    """The LQR of the plan's ``duration`` [s] from plan time ``start`` [s] (0: its first ``duration``)
+    on the chain standing on ``stance`` (module doc).
 
     Q = diag(q_weight I_n, dq_weight I_n), R = r I_{n-1}; samples every ``dt`` [s].
 
     Raises:
-        DoubleSupportError: a duration outside (0, plan.duration], dt not in (0, duration], or
-            weights that are not positive.
+        DoubleSupportError: start < 0, a duration with start + duration outside (0, plan.duration], dt
+            not in (0, duration], or weights that are not positive.
     """
-    if not (np.isfinite(duration) and 0 < duration <= plan.duration):
-        raise DoubleSupportError(f"duration: expected 0 < duration <= {plan.duration:g} s, found {duration!r}")
+    if not (np.isfinite(duration) and np.isfinite(start) and start >= 0 and 0 < duration
+            and start + duration <= plan.duration + 1e-12):
+        raise DoubleSupportError(f"duration: expected 0 < duration, 0 <= start and start + duration <= "
+                                 f"{plan.duration:g} s, found {duration!r} from {start!r}")
     if not (0 < dt <= duration):
         raise DoubleSupportError(f"dt: expected 0 < dt <= {duration:g} s, found {dt!r}")
     if not (q_weight > 0 and dq_weight > 0 and r > 0):
         raise DoubleSupportError(f"weights: expected > 0, found {q_weight!r}, {dq_weight!r}, {r!r}")
     n = robot.n
-    ts = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
+    ts = start + np.linspace(0.0, duration, int(round(duration / dt)) + 1)
     h = float(ts[1] - ts[0])
     q, dq, ddq = (np.empty((len(ts), n)) for _ in range(3))
     for i, t in enumerate(ts):
@@ -144,6 +159,57 @@ def design_lead_in_tracker(
         P = Q * h + Ad.T @ P @ (Ad - Bd @ K[k])
         P = 0.5 * (P + P.T)
     return LeadInTracker(robot, stance, ts, q, dq, u, K, tau[:, 0].copy())
+
+
+class LeadIn:
+    """The lead-in of one double support: a :class:`LeadInTracker` over the plan's first ``least``
+    seconds, extended ``chunk`` seconds at a time while the landed foot is off the ground, at most to
+    ``most`` [s] after the touchdown; then the closed-chain controller takes over for good.
+
+    Why extend: after a front-stance step's touchdown the landed hind foot carries next to nothing
+    for about a second (the plan's share is 0.1 N), and it can bounce off the ground. The
+    closed-chain controller has the foot on the ground: handed a foot in the air, it let the foot
+    fly 5 mm within 0.1 s (MuJoCo, noise 1e-3 rad with the delay; docs/mujoco.md, "Session 8").
+    The tracker's chain has that foot free, as it then is. It hands over at the first sample from
+    ``least`` on where the foot has a contact force over ``off`` [N]. A walk whose landed foot is
+    down at ``least`` (every step of the noise-free walk) never extends.
+
+    Each extension is designed when it is needed (:func:`design_lead_in_tracker` from the plan
+    time reached), about 10 ms of wall time per 0.1 s.
+
+    Raises:
+        DoubleSupportError: not 0 < least <= most, chunk <= 0 (and as :func:`design_lead_in_tracker`).
+    """
+
+    def __init__(self, robot: Robot, stance: Stance, plan: ReconfigurationPlan, least: float, *,
+                 most: float = 1.2, chunk: float = 0.1, off: float = 0.05):
+        if not (0 < least <= most and chunk > 0):
+            raise DoubleSupportError(f"lead-in: expected 0 < least <= most and chunk > 0, found {least!r}, "
+                                     f"{most!r}, {chunk!r}")
+        self.robot, self.stance, self.plan = robot, stance, plan
+        self.least, self.most, self.chunk, self.off = float(least), min(float(most), plan.duration), chunk, off
+        self.tracker = design_lead_in_tracker(robot, stance, plan, min(self.least, plan.duration))
+        self.extensions = 0
+        self.handed_over: float | None = None  # [s] after the touchdown, once handed over
+
+    def torque(self, s: float, X: npt.ArrayLike, dX: npt.ArrayLike, landed_force: float) -> NDArray[np.float64] | None:
+        """The motors' torques (n-1,) [N m] in joint order at s [s] after the touchdown for the 7-DOF
+        state, or None once the closed-chain controller has taken over; ``landed_force``: the landed
+        foot's measured normal force [N]."""
+        if self.handed_over is not None:
+            return None
+        tr = self.tracker
+        if s >= tr.end:
+            if landed_force > self.off or s >= self.most - 1e-12:
+                self.handed_over = s
+                return None
+            self.tracker = tr = design_lead_in_tracker(
+                self.robot, self.stance, self.plan, min(self.chunk, self.most - tr.end), start=tr.end)
+            self.extensions += 1
+        elif s >= self.least and landed_force > self.off:
+            self.handed_over = s
+            return None
+        return tr.torque(s, X, dX)
 
 
 def _zero_order_hold(

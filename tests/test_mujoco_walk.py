@@ -12,6 +12,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from semiquad.engine import EngineError, MujocoPlant, Push, walk_mujoco  # noqa: E402
 from semiquad.engine.robustness import Sample, draw_samples, perturbed_params, terrain_tiles  # noqa: E402
+from semiquad.engine.mujoco_walk import LEAD_IN, LEAD_IN_MOST  # noqa: E402
 from semiquad.engine.start import start_state  # noqa: E402
 from semiquad.model.floating import FloatingModel  # noqa: E402
 from semiquad.walk import design_walk, missed_landing, simulate_walk  # noqa: E402
@@ -94,7 +95,9 @@ def test_status_values(plan, semiquad_robot, monkeypatch):
 def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
     """The issue's 'done when', nominal robot at 1 kHz without noise: 20 steps 'ok', every step's
     length within 1 mm of the gait's, every torque within the motors' limits, every step's statistics
-    recorded (they were those of the next step's first sample before), and no joint below the ground."""
+    recorded (they were those of the next step's first sample before), and no joint below the ground.
+    Every landed foot is down when the lead-in ends: no double support extends it
+    (:class:`semiquad.walk.lead_in_tracker.LeadIn`)."""
     res = walk_mujoco(plan, 20)
     assert res.status == "ok", res.reason
     assert len(res.steps) == 20
@@ -104,6 +107,7 @@ def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
         assert 15.0 < s.max_torque <= tau_max.max() + 1e-9, s
         assert 0.0 < s.max_friction_ratio <= plan.mu + 1e-6, s
         assert s.stance_slip < 5e-3
+        assert s.lead_in == pytest.approx(LEAD_IN, abs=1.5e-3), s
     assert np.all(np.abs(res.u) <= tau_max + 1e-9)
     m = plan.model
     assert min(float(m.joint_positions(X)[1:-1, 1].min()) for X in res.X) > 0.0
@@ -197,6 +201,7 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
         near_reach = s.reached or (i > 0 and res.steps[i - 1].reached)
         assert abs(err[i]) < (2.5e-3 if near_reach else 1.5e-3), s
         assert s.reached == (s.missed_landings >= missed_landing.REACH_AFTER)
+        assert LEAD_IN - 1e-9 <= s.lead_in <= LEAD_IN_MOST + 1e-9, s
     bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
 

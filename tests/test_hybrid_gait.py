@@ -160,3 +160,46 @@ def test_the_switch_discount_keeps_the_first_segment_robust(plan):
     assert _run_phase(plan.hybrid.controllers[0], q0, dq0)[3]
     _, dq, _, ok = _run_phase(undiscounted.controllers[0], q0, dq0)
     assert not (ok and np.abs(dq).max() < 50)
+
+
+def test_the_return_gain_is_continuous_and_the_hybrid_one_on_the_half_orbit(plan):
+    """K(tau) of each segment: the hybrid gain on [0, T/2], the segment's periodic gain on the
+    return between the blends, K_h(0) just before the rest point, and continuous at every seam."""
+    from semiquad.walk.hybrid_controller import RETURN_BLEND
+
+    for c in plan.controllers:
+        g, T = c.riccati, c.orbit.period
+        m = RETURN_BLEND * T
+        t = np.linspace(0.0, 0.5 * T, 50)
+        np.testing.assert_array_equal(g.gain(t), g.phase_gain.gain(t))
+        mid = np.linspace(0.5 * T + m, T - 2 * m, 50)
+        np.testing.assert_allclose(g.gain(mid), g.return_gain.gain(mid), rtol=1e-12, atol=0)
+        scale = np.abs(g.gain(np.linspace(0, T, 2001))).max()
+        for t in np.linspace(T - m, T - 1e-9, 5):
+            np.testing.assert_allclose(g.gain(t), g.phase_gain.gain(0.0), rtol=0, atol=1e-12 * scale)
+        for seam in (0.5 * T, 0.5 * T + m, T - 2 * m, T - m):
+            np.testing.assert_allclose(g.gain(seam - 1e-9), g.gain(seam + 1e-9), atol=1e-6 * scale)
+
+
+def test_a_missed_landing_rocks_back_on_the_return_gain(plan):
+    """A foot that misses its landing: each segment from its turning point at rest with every output
+    y off by 5 mrad, on the pinned model over 1.5 periods (back to the rest point and out again).
+    The return gain brings |x_perp| under 2e-5 (measured 3e-7 .. 5e-6); the hybrid gain's ends held
+    over the return (``return_gain=None``, before session 8) leave 4.6e-4 .. 2.8e-3."""
+    import dataclasses
+
+    from semiquad.control.closed_loop import simulate
+    from semiquad.control.controller import TransverseController
+
+    for c in plan.controllers:
+        orb = c.orbit
+        T = orb.period
+        held = TransverseController(orb, c.linearization, dataclasses.replace(c.riccati, return_gain=None))
+        q0, dq0 = orb.state(0.5 * T)
+        q0 = q0 + np.r_[0.0, np.full(len(q0) - 1, 0.005)]
+        ends = []
+        for ctrl in (c, held):
+            run = simulate(orb, ctrl, q0, dq0, periods=1.5)
+            assert run.status == "ok", run.reason
+            ends.append(float(np.abs(run.x_perp[-1]).max()))
+        assert ends[0] < 2e-5 < 1e-4 < ends[1], ends

@@ -87,6 +87,25 @@ def test_a_foot_that_stops_on_the_ground_is_landing(plan):
     assert not early.watching and early.misses == 0
 
 
+def test_a_foot_that_touches_lightly_and_rises_again_has_missed(plan):
+    """A light touch at the turning point (a contact force under the touchdown's, over +-20 ms) that
+    rises again: a miss once it is off the ground; the second such approach reaches down. (A low
+    landing spot in MuJoCo, touched at under 1 N each time the orbit brought the foot back.)"""
+    seg, orbit = _last_segment(plan)
+    path = _swing(seg, 0.0)
+    mid = len(path) // 2
+    watch = MissedLanding(seg, orbit)
+    t = 0.0
+    for rep in range(2):
+        for i, (q, dq) in enumerate(path):
+            t += 1e-3
+            watch.shift(t, q, dq, q, dq, touching=abs(i - mid) < 20)
+            if i == mid:
+                assert watch.landing and watch.misses == rep
+        assert watch.misses == rep + 1 and not watch.landing
+    assert watch.reach is not None
+
+
 def test_noisy_speeds_count_one_miss_per_approach(plan):
     """Velocity noise 3e-3 rad/s on each joint (noise 3e-4 rad's default velocity noise): the foot's
     measured vertical speed has ~2 mm/s of noise, above APPROACH_SPEED; one approach is still one

@@ -96,13 +96,18 @@ class MissedLanding:
     :meth:`shift` follows the foot's vertical speed v (the chain's kinematics at the measured q, dq;
     every WATCH_EVERY-th call). A foot that approached (v < -APPROACH_SPEED) and stops (v >= 0)
     less than REACH_NEAR above the stance foot's level, without any contact force, has missed; a
-    foot that stops on the ground is landing (the touchdown needs 1 N) and is not watched any more.
+    foot on the ground is landing (the touchdown needs 1 N) and is not watched while it touches. One
+    that touched and rises again without the touchdown has missed too (a spot lower than the stance
+    foot, touched at under 1 N at the turning point: with the return gain of
+    :class:`~semiquad.walk.hybrid_controller.HalfOrbitGain` the orbit brought it back to the same
+    light touch, and a watch that stopped at the first touch never reached).
     At the REACH_AFTER-th miss (misses at least MISS_GAP apart) it reaches: from its height h to
     REACH_BELOW under that level, delta = -(h + REACH_BELOW) / (dh/dq_n) at that pose, over
     REACH_TIME. The foot lands where it turned instead of rocking back once more.
 
     Attributes:
-        misses: the misses seen; reach: the reach once it started, else None.
+        misses: the misses seen; reach: the reach once it started, else None; landing: the foot
+        touched the ground at the last look.
 
     Raises:
         MissedLandingError: ``start`` not in [0, 1).
@@ -148,10 +153,8 @@ class MissedLanding:
     def _watch(
         self, t: float, q: NDArray[np.float64], dq: NDArray[np.float64], touching: bool
     ) -> LandingReach | None:
-        if self.landing:
-            return None
-        if touching:
-            self.landing = True
+        self.landing = touching
+        if touching:  # on the ground: the touchdown's force ends the segment, or it rises again and missed
             return None
         if not self.watching:
             if self.sign * (q[0] - self.theta_from) < 0:

@@ -1,8 +1,8 @@
 """Research search (docs/mujoco.md, "Session 8"): a front step whose COM lies well inside the feet at
 both double-support ends (start of C1, touchdown of C2), every knee and hip above the ground.
 
-    python scripts/search_inside_gait.py [--seeds 0 1] [--maxiter 150] [--popsize 8] [--polish 3000] [--staged]
-        [--x X1,X2,...] [--margin 0.03] [--joint 0.02] [--min-step 0.05]
+    python scripts/search_inside_gait.py [--seeds 0 1] [--maxiter 150] [--popsize 8] [--polish 300] [--staged]
+        [--x X1,X2,... | --x0 X1,X2,...] [--margin 0.03] [--joint 0.02] [--min-step 0.05] [--tau-max 20] [--mu 0.6]
 
 The step: C1 from rest at the start pose (both feet down; q4, q5 by inverse kinematics with the front
 foot D ahead of the hind foot) to its turning point; C2 from rest at that pose to its turning point,
@@ -40,7 +40,7 @@ from semiquad.synthesis.optimize import com_margin
 from semiquad.vhc.constraints import ConstraintSet, polynomial_constraints
 from semiquad.vhc.gait import Gait, Segment, compute_gait
 from semiquad.vhc.profile import MotionProfile, profile
-from semiquad.vhc.reduced import half_swing
+from semiquad.vhc.reduced import half_swing, integrate
 
 BOUNDS = (
     [(2.55, 3.10), (-0.2, 1.4), (1.4, 3.1), (0.36, 0.54)]  # start: theta0, q2, q3, D [m]
@@ -261,6 +261,34 @@ def describe(robot: Robot, d: Design, x: np.ndarray) -> None:
     print(f"  violations (scaled): {viol if viol else 'none'}")
     print("  x = " + ",".join(f"{v:.6f}" for v in x))
     print("  " + verify(robot, d))
+    print("  " + cross_check(robot, d))
+
+
+def cross_check(robot: Robot, d: Design) -> str:
+    """Each set's turning point and half period by time integration of eq. (12) (solve_ivp) against
+    the closed form, and the balance of the angular momentum about the stance foot over each segment:
+    int L dt = int alpha dtheta [kg m^2 rad], split into M (x_c dy_c - y_c dx_c) and the centroidal rest."""
+    if d.sets is None or d.start is None:
+        return "no sets"
+    out = []
+    for cs, th0 in zip(d.sets, d.start):
+        try:
+            sw = half_swing(robot, cs, th0, samples=401)
+            m = integrate(robot, cs, th0, t_max=20.0, stop_at=("turning",))
+        except SemiQuadError as e:
+            out.append(f"{cs.name}: {e}")
+            continue
+        th = sw.theta
+        a = sw.coefficients.alpha[:, 0] if sw.coefficients is not None else np.zeros_like(th)
+        c = robot.com(cs.q(th))
+        total = float(np.trapezoid(a, th))
+        point = float(robot.params.m.sum() * (np.trapezoid(c[:, 0], c[:, 1]) - np.trapezoid(c[:, 1], c[:, 0])))
+        out.append(f"{cs.name}: turns at {m.theta[-1]:.5f} rad after {m.t[-1]:.4f} s by integration ({m.end}), "
+                   f"closed form {sw.theta_end:.5f} rad, {sw.duration:.4f} s; int L dt = {total:.4f} = "
+                   f"COM {point:.4f} + centroidal {total - point:.4f} kg m^2 rad; "
+                   f"x_c {1e3 * c[0, 0]:.1f} -> {1e3 * c[-1, 0]:.1f} mm, "
+                   f"y_c {1e3 * c[0, 1]:.0f} -> {1e3 * c[-1, 1]:.0f} mm")
+    return "\n  ".join(out)
 
 
 class _Progress:
@@ -291,6 +319,8 @@ def search(robot: Robot, args: argparse.Namespace, req: Requirements, seed: int)
         return v if math.isfinite(v) else BIG * 4
 
     stages = [(C1_IDX, True), (C2_IDX, False)] if args.staged else [(list(range(len(BOUNDS))), False)]
+    if args.x0 is not None:  # continue from a design: the local DE only
+        x, stages = np.clip(np.array([float(v) for v in args.x0.split(",")]), lo, hi), []
     cb = _Progress(seed)
     for idx, c1_only in stages:
         def f(xi: np.ndarray, idx=idx, c1_only=c1_only) -> float:
@@ -319,6 +349,29 @@ def search(robot: Robot, args: argparse.Namespace, req: Requirements, seed: int)
     return x
 
 
+def standing_margins(robot: Robot, d: Design, n: int) -> str:
+    """The COM margins of the start and touchdown poses (the same joint angles) on the n robots of the
+    robustness study (`semiquad robustness`: masses, inertias, COMs +-10 %, lengths +-2 %, seed 0),
+    against the thesis gait's: a static measure of which robots could stand in the two poses."""
+    from semiquad.engine.robustness import draw_samples, perturbed_params
+    from semiquad.vhc.gait import thesis_balanced_gait
+
+    if d.sets is None or d.start is None:
+        return "no sets"
+    c1, c2 = d.sets
+    mine = (c1.q(d.start[0]), c2.q(half_swing(robot, c2, d.start[1]).theta_end))
+    th = compute_gait(robot, thesis_balanced_gait()).segments
+    out = []
+    for name, poses in (("thesis gait", (th[0].profile.q[0], th[1].profile.q[-1])), ("this design", mine)):
+        robots = [Robot(perturbed_params(robot.params, s), compiled=False) for s in draw_samples(n, size=0.1)]
+        ms = 1e3 * np.array([[com_margin(r, q) for q in poses] for r in robots])
+        least = ms.min(axis=1)
+        out.append(f"{name}: COM margin on {n} perturbed robots, least of start/touchdown: min {least.min():.1f}, "
+                   f"median {np.median(least):.1f} mm; > 0 on {int(np.sum(least > 0))}, >= 5 mm on "
+                   f"{int(np.sum(least >= 5))}")
+    return "\n  ".join(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -332,13 +385,18 @@ def main() -> None:
     ap.add_argument("--joint", type=float, default=0.02, help="least knee/hip height [m]")
     ap.add_argument("--min-step", type=float, default=0.05, help="least step length [m]")
     ap.add_argument("--x", type=str, default=None, help="evaluate this comma-separated design only")
+    ap.add_argument("--robust", type=int, default=0, help="with --x: margins on this many perturbed robots")
+    ap.add_argument("--x0", type=str, default=None, help="skip the global stages: local DE from this design")
     args = ap.parse_args()
     robot = Robot.load()
     req = Requirements(args.margin, args.joint, args.min_step, args.tau_max, args.mu)
     print(f"requirements: {req}")
     if args.x is not None:
         x = np.array([float(v) for v in args.x.split(",")])
-        describe(robot, evaluate(robot, x, req), x)
+        d = evaluate(robot, x, req)
+        describe(robot, d, x)
+        if args.robust > 0:
+            print("  " + standing_margins(robot, d, args.robust))
         return
     for seed in args.seeds:
         x = search(robot, args, req, seed)

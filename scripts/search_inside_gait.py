@@ -3,6 +3,7 @@ both double-support ends (start of C1, touchdown of C2), every knee and hip abov
 
     python scripts/search_inside_gait.py [--seeds 0 1] [--maxiter 150] [--popsize 8] [--polish 300] [--staged]
         [--x X1,X2,... | --x0 X1,X2,...] [--margin 0.03] [--joint 0.02] [--min-step 0.05] [--tau-max 20] [--mu 0.6]
+        [--robust 50] [--walk 10]
 
 The step: C1 from rest at the start pose (both feet down; q4, q5 by inverse kinematics with the front
 foot D ahead of the hind foot) to its turning point; C2 from rest at that pose to its turning point,
@@ -372,6 +373,24 @@ def standing_margins(robot: Robot, d: Design, n: int) -> str:
     return "\n  ".join(out)
 
 
+def walk(robot: Robot, d: Design, steps: int) -> str:
+    """The design as the walk's gait (front step, its mirror reversed): `design_walk` with the library's
+    defaults, `simulate_walk` on the own model for ``steps`` steps and `walk_mujoco` for one step."""
+    from semiquad.engine import walk_mujoco
+    from semiquad.walk import design_walk
+    from semiquad.walk.simulate import simulate_walk
+
+    if d.sets is None or d.start is None:
+        return "no sets"
+    c1, c2 = d.sets
+    g = Gait({"C1": c1, "C2": c2}, (Segment("C1", start_theta=d.start[0]), Segment("C2"),
+                                    Segment("C2", mirrored=True), Segment("C1", mirrored=True)))
+    plan = design_walk(robot, compute_gait(robot, g))
+    own = simulate_walk(plan, steps)
+    mj = walk_mujoco(plan, 1)
+    return f"own model, {steps} steps: {own.status}; MuJoCo, 1 step: {mj.status} ({mj.reason})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -386,6 +405,7 @@ def main() -> None:
     ap.add_argument("--min-step", type=float, default=0.05, help="least step length [m]")
     ap.add_argument("--x", type=str, default=None, help="evaluate this comma-separated design only")
     ap.add_argument("--robust", type=int, default=0, help="with --x: margins on this many perturbed robots")
+    ap.add_argument("--walk", type=int, default=0, help="with --x: walk this many steps on the own model")
     ap.add_argument("--x0", type=str, default=None, help="skip the global stages: local DE from this design")
     args = ap.parse_args()
     robot = Robot.load()
@@ -397,6 +417,8 @@ def main() -> None:
         describe(robot, d, x)
         if args.robust > 0:
             print("  " + standing_margins(robot, d, args.robust))
+        if args.walk > 0:
+            print("  " + walk(robot, d, args.walk))
         return
     for seed in args.seeds:
         x = search(robot, args, req, seed)

@@ -206,6 +206,27 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
 
 
+def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
+    """The issue's number, with the shipped defaults for noisy sensors (what ``semiquad walk --engine
+    mujoco --steps 20 --noise 1e-3 --delay`` runs: the state estimate, the 1 mm vertical landing aim
+    of :func:`semiquad.engine.sensing.noisy_landing`, the lead-in that waits for the landed foot,
+    the return gains, 8 mm double-support clearance): 20 steps 'ok', the steady step length (mean of
+    steps 3-20) within 1 mm of the gait's, every slide under the limit. Measured over seeds 0-23:
+    24 of 24 'ok', steady 0.23-1.02 mm (23 within 1 mm; seeds 0-11: 0.28-0.58 mm); the runs are
+    chaotic (docs/mujoco.md, "Session 8"), so this checks seed 0 only (0.52 mm)."""
+    from semiquad.engine.sensing import noisy_landing
+
+    depth, direction = noisy_landing(1e-3, None, None, None)
+    noisy = design_walk(landing_depth=depth, landing_direction=direction)
+    res = walk_mujoco(noisy, 20, noise=1e-3, delay=True, seed=0)
+    assert res.settings["estimate"] is True
+    assert res.status == "ok", res.reason
+    assert len(res.steps) == 20
+    err = [s.step_length - s.nominal_step_length for s in res.steps]
+    assert abs(np.mean(err[2:])) < 1e-3, err
+    assert max(s.stance_slip for s in res.steps) < 5e-3
+
+
 def _landing_spot(plan, depth):
     """Ground tiles with the first step's landing spot (+-30 mm) ``depth`` [m] low."""
     X0, _ = start_state(plan, plan.robot.params)

@@ -67,8 +67,9 @@ def test_double_support_reports_a_joint_in_the_ground(plan):
 def test_the_plans_clearance_is_the_plan_setting(plan, walk):
     """``WalkPlan.ds_clearance`` reaches the double-support plans: asked for 12 mm the knees and hips
     stay >= 8 mm up in both kinds of double support (measured 8.9 mm on the own model: the plan is
-    accepted at 90 % at its samples, the tracked motion dips a little lower); with the default 5 mm
-    the lowest is under 6 mm (measured 4.9 mm: the lead-in folds the hind shin)."""
+    accepted at 90 % at its samples, the tracked motion dips a little lower); with 5 mm the lowest is
+    under 6 mm (measured 4.9 mm: the lead-in folds the hind shin), with the default 8 mm between
+    (measured 7.5 mm)."""
     import dataclasses
 
     def lowest_in_ds(w):
@@ -78,4 +79,6 @@ def test_the_plans_clearance_is_the_plan_setting(plan, walk):
     high = simulate_walk(dataclasses.replace(plan, ds_clearance=0.012), 2, sample_dt=0.02)
     assert high.status == "ok"
     assert lowest_in_ds(high) >= 0.008
-    assert lowest_in_ds(walk) < 0.006
+    low = simulate_walk(dataclasses.replace(plan, ds_clearance=0.005), 2, sample_dt=0.02)
+    assert low.status == "ok"
+    assert lowest_in_ds(low) < 0.006 < lowest_in_ds(walk) < 0.008 <= lowest_in_ds(high)

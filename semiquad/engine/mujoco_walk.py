@@ -24,7 +24,7 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
   support, its swing foot still down until its contact force vanishes (lift-off, measured).
 
 Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as the own model's check;
-the links are lines without knee geometry, and the double-support plans keep every joint >= 5 mm up
+the links are lines without knee geometry, and the double-support plans keep every joint ``plan.ds_clearance`` (8 mm) up
 (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), the stance foot off the ground for
 more than :data:`AIRBORNE_TIME`, no touchdown within 3 nominal single-support times, or no double
 support plan), 'slipped' (a supporting foot slid more than :data:`SLIP_LIMIT`: its centre's move less what

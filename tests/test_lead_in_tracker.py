@@ -127,7 +127,7 @@ def test_bad_settings_are_refused(touchdown):
     for kw in (dict(duration=0.3, start=-0.1), dict(duration=0.3, start=ds.duration - 0.2)):
         with pytest.raises(DoubleSupportError):
             design_lead_in_tracker(robot, "hind", ds, **kw)
-    for kw in (dict(least=0.0), dict(least=0.3, most=0.2), dict(least=0.1, chunk=0.0)):
+    for kw in (dict(least=0.0), dict(least=0.3, most=0.2), dict(least=0.1, chunk=0.0), dict(least=0.1, airborne=0)):
         with pytest.raises(DoubleSupportError):
             LeadIn(robot, "hind", ds, **kw)
 
@@ -150,9 +150,10 @@ def test_a_later_start_tracks_the_plan_from_there(touchdown):
 
 def test_the_lead_in_runs_on_while_the_landed_foot_is_off_the_ground(touchdown):
     """LeadIn: the first tracker's torque up to ``least`` whatever the force; with the landed foot
-    down, the hand-over at the first sample from ``least`` on; with it off the ground, extensions
-    of ``chunk`` that continue the plan (each from where the last ended), the hand-over at the first
-    sample it touches; at ``most`` the hand-over whatever the force."""
+    down at ``least``, or off for fewer than ``airborne`` samples (a lightly loaded foot's single
+    0 N readings), the hand-over there; with it off the ground, extensions of ``chunk`` that continue
+    the plan (each from where the last ended), the hand-over at the first sample it touches; near
+    ``most`` the hand-over whatever the force (a remainder under chunk / 2 is not tracked)."""
     plan, robot, ds = touchdown
     first = design_lead_in_tracker(robot, "hind", ds, 0.1)
     dt = 1e-3
@@ -173,8 +174,10 @@ def test_the_lead_in_runs_on_while_the_landed_foot_is_off_the_ground(touchdown):
     down, s = run(lambda s: 5.0)
     assert s == pytest.approx(0.1) and down.extensions == 0 and down.handed_over == s
     assert run(lambda s: 0.0 if s < 0.1 else 5.0)[1] == pytest.approx(0.1)
+    flicker, s = run(lambda s: 0.0 if 0.097 < s < 0.1005 else 5.0)  # 4 samples at 0 N, up to 0.1 s
+    assert s == pytest.approx(0.1) and flicker.extensions == 0
     air, s = run(lambda s: 0.0 if s < 0.337 else 5.0)
     assert s == pytest.approx(0.337) and air.extensions == 3
     assert air.tracker.start == pytest.approx(0.3) and air.tracker.end == pytest.approx(0.4)
-    stuck, s = run(lambda s: 0.0, most=0.65)
-    assert s == pytest.approx(0.65) and stuck.extensions == 6 and stuck.tracker.end == pytest.approx(0.65)
+    stuck, s = run(lambda s: 0.0, most=0.63)
+    assert s == pytest.approx(0.6) and stuck.extensions == 5 and stuck.tracker.end == pytest.approx(0.6)

@@ -106,6 +106,21 @@ def test_a_foot_that_touches_lightly_and_rises_again_has_missed(plan):
     assert watch.reach is not None
 
 
+def test_a_light_contact_that_reads_0_n_for_a_moment_is_still_landing(plan):
+    """A foot resting at the turning point with a light contact whose force reads 0 N for four
+    samples (one look): still landing, no miss, while it stays within TOUCH_RISE of where it
+    touched."""
+    seg, orbit = _last_segment(plan)
+    path = _swing(seg, 0.0)
+    mid = len(path) // 2
+    watch = MissedLanding(seg, orbit)
+    t = 0.0
+    for i, (q, dq) in enumerate(path[: mid + 12]):
+        t += 1e-3
+        watch.shift(t, q, dq, q, dq, touching=abs(i - mid) < 20 and not (mid + 5 <= i <= mid + 8))
+    assert watch.misses == 0 and watch.landing
+
+
 def test_noisy_speeds_count_one_miss_per_approach(plan):
     """Velocity noise 3e-3 rad/s on each joint (noise 3e-4 rad's default velocity noise): the foot's
     measured vertical speed has ~2 mm/s of noise, above APPROACH_SPEED; one approach is still one

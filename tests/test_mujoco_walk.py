@@ -188,9 +188,10 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
     dtheta^2 of :mod:`semiquad.walk.noisy_speed` and the reach) over 8 seeds: 'ok', 0.71-0.96 mm
     (``scripts/missed_landings.py``); before those two, a foot that turned just above the ground three
     times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
-    Without the lead-in tracker (``lead_in=0``) the delay alone makes the first double support
-    fall: the closed-chain controller leaves the rotation about the old stance foot open-loop while
-    the landed foot carries almost nothing (docs/mujoco.md)."""
+    Without the lead-in tracker (``lead_in=0``) and with session 7's 5 mm of double-support
+    clearance the delay alone makes the first double support fall: the closed-chain controller
+    leaves the rotation about the old stance foot open-loop while the landed foot carries almost
+    nothing (docs/mujoco.md). (With the 8 mm plans that one step survives.)"""
     res = walk_mujoco(plan, 20, noise=1e-4, delay=True)
     assert res.settings["estimate"] is True and res.settings["unbias_speed"] is False
     assert res.status == "ok", res.reason
@@ -201,8 +202,7 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
         near_reach = s.reached or (i > 0 and res.steps[i - 1].reached)
         assert abs(err[i]) < (2.5e-3 if near_reach else 1.5e-3), s
         assert s.reached == (s.missed_landings >= missed_landing.REACH_AFTER)
-        assert LEAD_IN - 1e-9 <= s.lead_in <= LEAD_IN_MOST + 1e-9, s
-    bare = walk_mujoco(plan, 1, delay=True, lead_in=0.0)
+    bare = walk_mujoco(dataclasses.replace(plan, ds_clearance=0.005), 1, delay=True, lead_in=0.0)
     assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
 
 
@@ -225,6 +225,7 @@ def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
     err = [s.step_length - s.nominal_step_length for s in res.steps]
     assert abs(np.mean(err[2:])) < 1e-3, err
     assert max(s.stance_slip for s in res.steps) < 5e-3
+    assert LEAD_IN_MOST >= max(s.lead_in for s in res.steps) > LEAD_IN + 0.05  # a landed foot was in the air
 
 
 def _landing_spot(plan, depth):

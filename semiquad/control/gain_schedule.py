@@ -223,7 +223,8 @@ class GainSchedule:
         self.gain_error = float(np.max(np.abs(self.K.many(x) - ref) / scale))
         self.gain_exact = self.gain_error <= GAIN_RTOL
         if not self.gain_exact:
-            log.debug("gain refit off by %.3g (relative): using the controller's gain", self.gain_error)
+            log.warning("gain refit off by %.3g (relative): every call evaluates the controller's own gain "
+                        "(slower, no compiled kernel)", self.gain_error)
         self._Y = _HermiteY(orbit)
         self.Y_error = self._Y.error
         self._project = _Projection(orbit)

@@ -72,7 +72,6 @@ class MujocoPlant:
         self.data = mj.MjData(self.model)
         self.params = params
         m = self.model
-        self._feet = (m.geom("hind_foot").id, m.geom("front_foot").id)
         self._foot_sites = np.array([m.site("hind_foot").id, m.site("front_foot").id])
         self._radius = float(self.contact.foot_radius)
         self._platform = m.body("platform").id
@@ -153,7 +152,8 @@ class MujocoPlant:
     def contact_forces(self) -> NDArray[np.float64]:
         """Each contact's force on its foot in world axes (x, y, z) (ncon, 3) [N], from MuJoCo's constraint
         forces (``efc_force`` in the contact frame, as ``mj_contactForce`` reads them), turned so that it
-        pushes up (the force on geom2 from geom1, negated where that points down)."""
+        pushes up (the force on geom2 from geom1, negated where that points down). Per contact, for
+        diagnostics and as the sensors' cross-check; the loop reads :meth:`foot_forces_floats`."""
         d = self.data
         out = np.zeros((d.ncon, 3))
         for i in range(d.ncon):
@@ -183,8 +183,9 @@ class MujocoPlant:
         return -s[0] + 0.0, -s[2] + 0.0, -s[3] + 0.0, -s[5] + 0.0  # + 0.0: no -0.0 without contact
 
     def foot_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Ground reactions on the hind and the front foot [Fx, Fy] (2,) each [N], from MuJoCo's contacts
-        (the sums of :meth:`contact_forces` over each foot's contacts)."""
+        """Ground reactions on the hind and the front foot [Fx, Fy] (2,) each [N]: MuJoCo's contact
+        sensors (:meth:`foot_forces_floats`; equal to the sums of :meth:`contact_forces` over each
+        foot's contacts, tested)."""
         f = self.foot_forces_floats()
         return np.array(f[:2]), np.array(f[2:])
 

@@ -245,7 +245,8 @@ class _Walker:
         self.steps.append(MujocoStep(
             **self.pending, **self.stats.fields(),  # type: ignore[arg-type]  # the fields by name
             t_end=t,
-            lead_in=0.0 if self.lead is None else (self.lead.handed_over or t - self.t_td),
+            lead_in=0.0 if self.lead is None else (t - self.t_td if self.lead.handed_over is None
+                                                   else self.lead.handed_over),
         ))
 
 

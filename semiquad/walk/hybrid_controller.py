@@ -42,6 +42,7 @@ Units: t [s], angles [rad], I [rad^2/s^2].
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -62,12 +63,14 @@ from semiquad.control.hybrid_riccati import (
     hybrid_monodromy,
     solve_hybrid_riccati,
 )
-from semiquad.control.riccati import PeriodicRiccatiSolution, solve_periodic_riccati, transverse_weights
+from semiquad.control.riccati import PeriodicRiccatiSolution, RiccatiError, solve_periodic_riccati, transverse_weights
 from semiquad.control.transverse import coordinates
 from semiquad.errors import SemiQuadError
 from semiquad.vhc.orbit import Orbit
 from semiquad.walk.cycle import GaitCycle, holdable_start
 from semiquad.walk.stance import on_branch, pose_from_stance, stance_coordinates
+
+log = logging.getLogger(__name__)
 
 StateMap = Callable[[NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
@@ -253,6 +256,17 @@ def step_reset_map(cycle: GaitCycle, k_from: int, k_to: int) -> StateMap:
     return reset
 
 
+def _return_gain(lin, Q: NDArray[np.float64], R: NDArray[np.float64], label: str) -> PeriodicRiccatiSolution | None:
+    """A segment's full-orbit periodic gain for its way back (:class:`HalfOrbitGain`), or None (with a
+    warning) where the periodic Riccati equation has no stabilising solution: the return then holds the
+    hybrid gain's ends, as before the return gains."""
+    try:
+        return solve_periodic_riccati(lin, Q, R)
+    except RiccatiError as e:
+        log.warning("segment %s: no periodic gain for the way back (%s); its return holds the hybrid gain", label, e)
+        return None
+
+
 def design_hybrid_controller(
     cycle: GaitCycle,
     *,
@@ -301,9 +315,9 @@ def design_hybrid_controller(
         jumps.append(F)
         offsets.append(c)
     discounts = tuple(switch_discount if k == "switch" else 1.0 for k in kinds)
-    back = [solve_periodic_riccati(lin, Q, R) if return_gains else None for lin in cycle.linearizations]
-    cycle = HybridCycle(tuple(phases), tuple(jumps), tuple(W for _ in range(N)), discounts)
-    sol = solve_hybrid_riccati(cycle, steps=steps)
+    back = [_return_gain(lin, Q, R, s.label) if return_gains else None for lin, s in zip(cycle.linearizations, segs)]
+    hybrid = HybridCycle(tuple(phases), tuple(jumps), tuple(W for _ in range(N)), discounts)
+    sol = solve_hybrid_riccati(hybrid, steps=steps)
     ctrls = tuple(
         TransverseController(orb, ph.system, HalfOrbitGain(g, orb, b), "projection")  # type: ignore[arg-type]
         for orb, ph, g, b in zip(orbits, phases, sol.gains, back)

@@ -161,6 +161,9 @@ def design_lead_in_tracker(
     return LeadInTracker(robot, stance, ts, q, dq, u, K, tau[:, 0].copy())
 
 
+AIRBORNE_SAMPLES = 5  # a landed foot is off the ground after this many samples in a row without a contact force
+
+
 class LeadIn:
     """The lead-in of one double support: a :class:`LeadInTracker` over the plan's first ``least``
     seconds, extended ``chunk`` seconds at a time while the landed foot is off the ground, at most to
@@ -170,43 +173,55 @@ class LeadIn:
     for about a second (the plan's share is 0.1 N), and it can bounce off the ground. The
     closed-chain controller has the foot on the ground: handed a foot in the air, it let the foot
     fly 5 mm within 0.1 s (MuJoCo, noise 1e-3 rad with the delay; docs/mujoco.md, "Session 8").
-    The tracker's chain has that foot free, as it then is. It hands over at the first sample from
-    ``least`` on where the foot has a contact force over ``off`` [N]. A walk whose landed foot is
-    down at ``least`` (every step of the noise-free walk) never extends.
+    The tracker's chain has that foot free, as it then is.
+
+    The foot is off the ground when its measured normal force has been at most ``off`` [N] for the
+    last ``airborne`` samples: a lightly loaded foot in MuJoCo reads 0 N on single samples between
+    0.16 N ones, and one such sample must not extend the lead-in. At the end of each stretch the
+    lead-in hands over unless the foot is off the ground; during an extension it hands over at the
+    first sample with a contact force. A walk whose landed feet are down at ``least`` (the
+    noise-free walk) never extends.
 
     Each extension is designed when it is needed (:func:`design_lead_in_tracker` from the plan
-    time reached), about 10 ms of wall time per 0.1 s.
+    time reached), about 10 ms of wall time per 0.1 s; a remainder to ``most`` shorter than
+    ``chunk`` / 2 is not tracked (the hand-over comes then).
 
     Raises:
-        DoubleSupportError: not 0 < least <= most, chunk <= 0 (and as :func:`design_lead_in_tracker`).
+        DoubleSupportError: not 0 < least <= most, chunk <= 0, airborne < 1 (and as
+            :func:`design_lead_in_tracker`).
     """
 
     def __init__(self, robot: Robot, stance: Stance, plan: ReconfigurationPlan, least: float, *,
-                 most: float = 1.2, chunk: float = 0.1, off: float = 0.05):
-        if not (0 < least <= most and chunk > 0):
-            raise DoubleSupportError(f"lead-in: expected 0 < least <= most and chunk > 0, found {least!r}, "
-                                     f"{most!r}, {chunk!r}")
+                 most: float = 1.2, chunk: float = 0.1, off: float = 0.05, airborne: int = AIRBORNE_SAMPLES):
+        if not (0 < least <= most and chunk > 0 and airborne >= 1):
+            raise DoubleSupportError(f"lead-in: expected 0 < least <= most, chunk > 0 and airborne >= 1, found "
+                                     f"{least!r}, {most!r}, {chunk!r}, {airborne!r}")
         self.robot, self.stance, self.plan = robot, stance, plan
         self.least, self.most, self.chunk, self.off = float(least), min(float(most), plan.duration), chunk, off
+        self.airborne = int(airborne)
         self.tracker = design_lead_in_tracker(robot, stance, plan, min(self.least, plan.duration))
         self.extensions = 0
+        self.unloaded = 0  # samples in a row without a contact force on the landed foot
         self.handed_over: float | None = None  # [s] after the touchdown, once handed over
 
     def torque(self, s: float, X: npt.ArrayLike, dX: npt.ArrayLike, landed_force: float) -> NDArray[np.float64] | None:
         """The motors' torques (n-1,) [N m] in joint order at s [s] after the touchdown for the 7-DOF
         state, or None once the closed-chain controller has taken over; ``landed_force``: the landed
-        foot's measured normal force [N]."""
+        foot's measured normal force [N], once per control sample."""
         if self.handed_over is not None:
             return None
+        loaded = landed_force > self.off
+        self.unloaded = 0 if loaded else self.unloaded + 1
         tr = self.tracker
         if s >= tr.end:
-            if landed_force > self.off or s >= self.most - 1e-12:
+            rest = self.most - tr.end
+            if self.unloaded < self.airborne or rest < 0.5 * self.chunk:
                 self.handed_over = s
                 return None
-            self.tracker = tr = design_lead_in_tracker(
-                self.robot, self.stance, self.plan, min(self.chunk, self.most - tr.end), start=tr.end)
+            self.tracker = tr = design_lead_in_tracker(self.robot, self.stance, self.plan, min(self.chunk, rest),
+                                                       start=tr.end)
             self.extensions += 1
-        elif s >= self.least and landed_force > self.off:
+        elif self.extensions and loaded:
             self.handed_over = s
             return None
         return tr.torque(s, X, dX)

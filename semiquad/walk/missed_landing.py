@@ -39,6 +39,7 @@ REACH_BELOW = 2e-3  # [m]: the reach aims this far below that level (1 mm: a 0.5
 REACH_TIME = 0.03  # [s]: and takes this long
 REACH_OMEGA = 60.0  # [rad/s]: its servo, critically damped
 APPROACH_SPEED = 1e-3  # [m/s]: a swing foot that moves down faster than this approaches the ground
+TOUCH_RISE = 5e-4  # [m]: a foot that touched has left the ground again once this much higher
 WATCH_EVERY = 4  # the foot is looked at every 4th control sample (4 ms at 1 kHz; it turns over ~50 ms)
 MISS_GAP = 0.5  # [s]: a second miss counts only this long after the first (the orbit rocks back in ~2 s;
 #                 the measured foot speed's noise, ~2 mm/s at noise 3e-4, could restart an approach at once)
@@ -97,7 +98,8 @@ class MissedLanding:
     every WATCH_EVERY-th call). A foot that approached (v < -APPROACH_SPEED) and stops (v >= 0)
     less than REACH_NEAR above the stance foot's level, without any contact force, has missed; a
     foot on the ground is landing (the touchdown needs 1 N) and is not watched while it touches. One
-    that touched and rises again without the touchdown has missed too (a spot lower than the stance
+    that touched and rises again (TOUCH_RISE above where it last touched: a lightly loaded foot reads
+    0 N on single samples) without the touchdown has missed too (a spot lower than the stance
     foot, touched at under 1 N at the turning point: with the return gain of
     :class:`~semiquad.walk.hybrid_controller.HalfOrbitGain` the orbit brought it back to the same
     light touch, and a watch that stopped at the first touch never reached).
@@ -107,7 +109,7 @@ class MissedLanding:
 
     Attributes:
         misses: the misses seen; reach: the reach once it started, else None; landing: the foot
-        touched the ground at the last look.
+        touched the ground and has not left it since (TOUCH_RISE).
 
     Raises:
         MissedLandingError: ``start`` not in [0, 1).
@@ -123,6 +125,7 @@ class MissedLanding:
         self.watching = False
         self.approached = False
         self.landing = False
+        self.h_touch = 0.0  # [m]: the foot's height at the last look that touched
         self.misses = 0
         self.t_miss = -math.inf
         self.calls = 0
@@ -153,9 +156,14 @@ class MissedLanding:
     def _watch(
         self, t: float, q: NDArray[np.float64], dq: NDArray[np.float64], touching: bool
     ) -> LandingReach | None:
-        self.landing = touching
         if touching:  # on the ground: the touchdown's force ends the segment, or it rises again and missed
+            self.landing = True
+            self.h_touch = float(self.robot.joint_positions(q)[-1, 1])
             return None
+        if self.landing:  # touched: a miss only once the foot has clearly left (a light contact reads 0 N at times)
+            if float(self.robot.joint_positions(q)[-1, 1]) < self.h_touch + TOUCH_RISE:
+                return None
+            self.landing = False
         if not self.watching:
             if self.sign * (q[0] - self.theta_from) < 0:
                 return None

@@ -151,6 +151,7 @@ def design_walk(
     controller: Literal["hybrid", "segments"] = "hybrid",
     landing_depth: float = LANDING_DEPTH,
     landing_direction: AimDirection = "knee",
+    return_gains: bool = True,
 ) -> WalkPlan:
     """Controllers for every segment of the gait (default: the thesis's balanced gait).
 
@@ -166,6 +167,10 @@ def design_walk(
     landing_depth: each step's last segment aims its swing foot this far below the ground [m]
     (:mod:`semiquad.walk.landing`; 0 keeps the gait's grazing touchdown); landing_direction: by the
     knee ('knee') or straight down ('vertical', hip and knee).
+
+    return_gains: the hybrid controller runs a segment's way back from its turning point (a missed
+    landing) on the periodic gain of the segment's whole rocking orbit
+    (:class:`semiquad.walk.hybrid_controller.HalfOrbitGain`); False holds the half orbit's end gains.
 
     Raises:
         WalkError: an unknown controller or landing direction, a gait the walk cannot run, no hybrid controller.
@@ -190,7 +195,7 @@ def design_walk(
             ctrls.append(TransverseController(orbit, lin, sol, "projection"))
         return WalkPlan(cycle=cycle, controllers=tuple(ctrls), riccati_methods=tuple(methods), **settings)  # type: ignore[arg-type]
     try:
-        hyb = design_hybrid_controller(cycle, w_I=w_I, w_y=w_y, w_dy=w_dy)
+        hyb = design_hybrid_controller(cycle, w_I=w_I, w_y=w_y, w_dy=w_dy, return_gains=return_gains)
     except SemiQuadError as e:
         raise WalkError(
             f"no hybrid controller for this gait: {e}; controller='segments' designs each segment on its own"

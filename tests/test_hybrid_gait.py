@@ -165,7 +165,7 @@ def test_the_switch_discount_keeps_the_first_segment_robust(plan):
 def test_the_return_gain_is_continuous_and_the_hybrid_one_on_the_half_orbit(plan):
     """K(tau) of each segment: the hybrid gain on [0, T/2], the segment's periodic gain on the
     return between the blends, K_h(0) just before the rest point, and continuous at every seam."""
-    from semiquad.walk.hybrid_controller import RETURN_BLEND
+    from semiquad.walk.half_orbit_gain import RETURN_BLEND
 
     for c in plan.controllers:
         g, T = c.riccati, c.orbit.period

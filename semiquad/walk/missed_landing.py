@@ -101,7 +101,7 @@ class MissedLanding:
     that touched and rises again (TOUCH_RISE above where it last touched: a lightly loaded foot reads
     0 N on single samples) without the touchdown has missed too (a spot lower than the stance
     foot, touched at under 1 N at the turning point: with the return gain of
-    :class:`~semiquad.walk.hybrid_controller.HalfOrbitGain` the orbit brought it back to the same
+    :class:`~semiquad.walk.half_orbit_gain.HalfOrbitGain` the orbit brought it back to the same
     light touch, and a watch that stopped at the first touch never reached).
     At the REACH_AFTER-th miss (misses at least MISS_GAP apart) it reaches: from its height h to
     REACH_BELOW under that level, delta = -(h + REACH_BELOW) / (dh/dq_n) at that pose, over

@@ -170,7 +170,7 @@ def design_walk(
 
     return_gains: the hybrid controller runs a segment's way back from its turning point (a missed
     landing) on the periodic gain of the segment's whole rocking orbit
-    (:class:`semiquad.walk.hybrid_controller.HalfOrbitGain`); False holds the half orbit's end gains.
+    (:class:`semiquad.walk.half_orbit_gain.HalfOrbitGain`); False holds the half orbit's end gains.
 
     Raises:
         WalkError: an unknown controller or landing direction, a gait the walk cannot run, no hybrid controller.

@@ -46,10 +46,11 @@ def steps_markdown(res: walk.WalkResult) -> str:
 def mujoco_steps_markdown(res: Any) -> str:
     """A MuJoCo walk's per-step numbers (:class:`semiquad.engine.records.MujocoWalkResult`) as markdown."""
     head = ("| step | stance | single support [s] | step length [cm] (nominal) | slip [mm] | max abs Fx/Fy "
-            "| max torque [N m] | impact speed [mm/s] | missed landings |\n|---|---|---|---|---|---|---|---|---|")
+            "| max torque [N m] | impact speed [mm/s] | lead-in [s] | missed landings |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
     rows = [f"| {r.index + 1} | {r.stance} | {r.t_touchdown - r.t_start:.3f} "
             f"| {100 * r.step_length:.2f} ({100 * r.nominal_step_length:.2f}) | {1e3 * r.stance_slip:.2f} "
-            f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.impact_speed:.1f} "
+            f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.impact_speed:.1f} | {r.lead_in:.3f} "
             f"| {r.missed_landings}{' (reached down)' if r.reached else ''} |" for r in res.steps]
     return (f"**{len(res.steps)} step(s) in MuJoCo**, status: {res.status} ({res.reason}); "
             f"{res.real_time_factor:.2g}x real time\n\n{head}\n" + "\n".join(rows))

@@ -39,15 +39,21 @@ def test_largest_survived_stops_at_the_first_failure_on_each_side():
 
 
 def test_mujoco_walk_command_takes_the_lead_in_and_the_landing_aim(tmp_path, capsys):
-    """`--engine mujoco --delay`: 'ok' with the default lead-in; `--lead-in 0` falls in the first double
-    support (exit 1) and says so; `--landing-depth` reaches the plan and the report."""
+    """`--engine mujoco --delay`: 'ok' with the default lead-in (the step records how long it ran);
+    `--lead-in 0` reaches the walk (no tracker runs: each step's lead-in is 0; with session 7's 5 mm
+    plans that walk fell in the first double support, with the 8 mm ones it survives one step);
+    `--landing-depth` reaches the plan and the report."""
     out = tmp_path / "mj.json"
     assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--landing-depth", "0.002",
                  "--json", str(out)]) == 0
     rep = json.loads(out.read_text())
     assert rep["status"] == "ok" and rep["landing_depth"] == 0.002 and rep["settings"]["lead_in"] == 0.1
-    assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--lead-in", "0"]) == 1
-    assert "status: fell" in capsys.readouterr().out
+    assert all(s["lead_in"] >= 0.1 for s in rep["steps"])
+    assert main(["walk", "--engine", "mujoco", "--steps", "1", "--delay", "--lead-in", "0",
+                 "--json", str(out)]) in (0, 1)
+    bare = json.loads(out.read_text())
+    assert bare["settings"]["lead_in"] == 0.0 and all(s["lead_in"] == 0.0 for s in bare["steps"])
+    assert "lead-in [s]" in capsys.readouterr().out
 
 
 def test_a_noisy_mujoco_walk_defaults_to_the_estimate_and_a_vertical_aim(tmp_path):

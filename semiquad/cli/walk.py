@@ -218,12 +218,12 @@ def _print_mujoco(rep: dict) -> None:
           f"{len(rep['steps'])} of {rep['steps_asked']} steps")
     print(f"simulated {rep['sim_time_s']:.2f} s in {rep['wall_time_s']:.2f} s ({rep['real_time_factor']:.2f}x real time)")
     print(" step stance  t_start  t_touchdown  t_end   step length [m] (nominal)  slip [mm]  |Fx|/Fy  max|u| [N m]"
-          "  impact [m/s]  |x_perp|  missed")
+          "  impact [m/s]  |x_perp|  lead-in [s]  missed")
     for r in rep["steps"]:
         print(f" {r['index'] + 1:4d} {r['stance']:6s} {r['t_start']:8.3f} {r['t_touchdown']:8.3f} {r['t_end']:8.3f}"
               f"   {r['step_length']:.5f} ({r['nominal_step_length']:.5f})     {1e3 * r['stance_slip']:6.3f}"
               f"  {r['max_friction_ratio']:.3f}  {r['max_torque']:8.3f}     {r['impact_speed']:.4f}   {r['x_perp_touchdown']:.3g}"
-              f"  {r['missed_landings']}{' (reached)' if r['reached'] else ''}")
+              f"  {r['lead_in']:9.3f}  {r['missed_landings']}{' (reached)' if r['reached'] else ''}")
 
 
 def _cmd_walk(args) -> int:

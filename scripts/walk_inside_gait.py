@@ -117,6 +117,7 @@ def main() -> None:
     ap.add_argument("--no-held", action="store_true", help="plan.held_liftoff = False")
     ap.add_argument("--no-saturate", action="store_true", help="own model: unlimited motors (diagnosis)")
     ap.add_argument("--landing-depth", type=float, default=0.0)
+    ap.add_argument("--foot-radius", type=float, default=None, help="MuJoCo's foot sphere [m] (default 2 mm)")
     ap.add_argument("--log", action="store_true")
     ap.add_argument("--every", type=int, default=1)
     ap.add_argument("--robust", type=int, default=0, help="MuJoCo on this many +-10 %% robots")
@@ -147,7 +148,9 @@ def main() -> None:
             log_walk(plan, w, a.every)
     if a.mujoco > 0:
         from semiquad.engine import walk_mujoco
-        r = walk_mujoco(plan, a.mujoco, lead_in=a.lead_in, record_dt=0.01 if a.log else 0.05)
+        from semiquad.model.mjcf_floating import ContactSettings
+        contact = None if a.foot_radius is None else ContactSettings(foot_radius=a.foot_radius)
+        r = walk_mujoco(plan, a.mujoco, lead_in=a.lead_in, record_dt=0.01 if a.log else 0.05, contact=contact)
         print(f"MuJoCo, {a.mujoco} steps: {r.status} ({r.reason}); {len(r.steps)} steps")
         if a.log:
             log_mujoco(plan, r, a.every)

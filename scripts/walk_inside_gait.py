@@ -3,7 +3,8 @@ scripts/search_inside_gait.py with the walk's knobs, and log why it fails.
 
     python scripts/walk_inside_gait.py --x X1,X2,... [--steps 10] [--controller hybrid|segments]
         [--w-I 1e5] [--w-y 1e3] [--w-dy 10] [--ds-duration 4.5] [--ds-clearance 0.008] [--samples 101]
-        [--mujoco 0] [--lead-in 0.1] [--log] [--robust 0]
+        [--no-held] [--no-saturate] [--landing-depth 0] [--mujoco 0] [--lead-in 0.1] [--foot-radius R]
+        [--log] [--every 1] [--robust 0]
 
 Per single-support sample (``--log``, own model): segment, t, phase tau / (T/2), x_perp = (I, |y|_inf,
 |dy|_inf), the applied torques |u|_inf against the 20 N m limit (and the unsaturated demand), the
@@ -17,6 +18,7 @@ import time
 from dataclasses import replace
 
 import numpy as np
+from search_inside_gait import Requirements, evaluate  # type: ignore[import-not-found]
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import Gait, Segment, compute_gait
@@ -26,8 +28,6 @@ from semiquad.walk.records import WalkResult
 from semiquad.walk.simulate import simulate_walk
 from semiquad.walk.single_support import SingleSupport
 from semiquad.walk.stance import joint_torques
-
-from search_inside_gait import Requirements, evaluate  # type: ignore[import-not-found]
 
 
 def inside_gait(robot: Robot, x: np.ndarray, samples: int):
@@ -66,7 +66,7 @@ def log_walk(plan: WalkPlan, w: WalkResult, every: int = 1) -> None:
         P = m.joint_positions(X)
         half = 0.5 * plan.controllers[k].orbit.period
         n = m.n
-        print(f"  {lab:4s} t {w.t[i]:6.3f} tau/half {ss._orbit.signed_phase_one(tau) / half:6.3f} "
+        print(f"  {lab:4s} t {w.t[i]:6.3f} tau/half {plan.controllers[k].orbit.signed_phase_one(tau) / half:6.3f} "
               f"th {q[0]:.4f} I {xp[0]:+.4f} |y| {np.max(np.abs(xp[1:n])):.4f} "
               f"|dy| {np.max(np.abs(xp[n:])):.3f} u {np.round(u, 1).tolist()} (demand max {np.max(np.abs(u_dem)):.1f}) "
               f"Fy {Fs[1]:6.2f} Fx/Fy {Fs[0] / max(Fs[1], 1e-6):+.3f} low {1e3 * P[1:n, 1].min():5.1f} "
@@ -83,8 +83,9 @@ def log_mujoco(plan: WalkPlan, r, every: int = 1) -> None:
     for i in range(0, len(r.t), every):
         ph = str(r.phase[i])
         P = m.joint_positions(r.X[i])
-        head = (f"  {ph:7s} t {r.t[i]:6.3f} u {np.round(r.u[i], 1).tolist()} F_hind {np.round(r.F_hind[i], 1).tolist()} "
-                f"F_front {np.round(r.F_front[i], 1).tolist()} low {1e3 * P[1:m.n, 1].min():5.1f} "
+        head = (f"  {ph:7s} t {r.t[i]:6.3f} u {np.round(r.u[i], 1).tolist()} "
+                f"F_hind {np.round(r.F_hind[i], 1).tolist()} F_front {np.round(r.F_front[i], 1).tolist()} "
+                f"low {1e3 * P[1:m.n, 1].min():5.1f} "
                 f"feet y {1e3 * P[0, 1]:.1f}/{1e3 * P[-1, 1]:.1f} mm")
         lab = ph.split()[-1]
         if ph.startswith("SS") and lab in labels:
@@ -96,7 +97,7 @@ def log_mujoco(plan: WalkPlan, r, every: int = 1) -> None:
             q, dq = ss.coords(r.X[i], dX)
             _, _, xp, tau = plan.schedule(k).evaluate(0.0, q, dq)
             half = 0.5 * plan.controllers[k].orbit.period
-            head += (f" tau/half {ss._orbit.signed_phase_one(tau) / half:6.3f} I {xp[0]:+.4f} "
+            head += (f" tau/half {plan.controllers[k].orbit.signed_phase_one(tau) / half:6.3f} I {xp[0]:+.4f} "
                      f"|y| {np.max(np.abs(xp[1:m.n])):.4f} |dy| {np.max(np.abs(xp[m.n:])):.3f}")
         print(head)
 
@@ -143,7 +144,8 @@ def main() -> None:
                   f"{s.nominal_single_support_time:.3f}) s, length {s.step_length:.4f} (nom "
                   f"{s.nominal_step_length:.4f}), {s.touchdown} h {1e3 * s.touchdown_height:.2f} mm, "
                   f"x_perp td {s.x_perp_touchdown:.3g}, ds margins {s.ds_margin_hind:.2f}/{s.ds_margin_front:.2f}, "
-                  f"stance margin {s.stance_margin:.2f}, lift-off err {s.liftoff_error:.2g}, max |u| {s.max_torque:.2f}")
+                  f"stance margin {s.stance_margin:.2f}, lift-off err {s.liftoff_error:.2g}, "
+                  f"max |u| {s.max_torque:.2f}")
         if a.log:
             log_walk(plan, w, a.every)
     if a.mujoco > 0:

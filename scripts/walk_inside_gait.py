@@ -3,7 +3,8 @@ scripts/search_inside_gait.py with the walk's knobs, and log why it fails.
 
     python scripts/walk_inside_gait.py --x X1,X2,... [--steps 10] [--controller hybrid|segments]
         [--w-I 1e5] [--w-y 1e3] [--w-dy 10] [--ds-duration 4.5] [--ds-clearance 0.008] [--samples 101]
-        [--no-held] [--no-saturate] [--landing-depth 0] [--mujoco 0] [--lead-in 0.1] [--foot-radius R]
+        [--no-held] [--ds-settle 0.4] [--ds-margin 0.05] [--no-saturate] [--landing-depth 0] [--mujoco 0]
+        [--lead-in 0.1] [--foot-radius R]
         [--log] [--every 1] [--robust 0]
 
 Per single-support sample (``--log``, own model): segment, t, phase tau / (T/2), x_perp = (I, |y|_inf,
@@ -116,6 +117,8 @@ def main() -> None:
     ap.add_argument("--mujoco", type=int, default=0, help="steps in MuJoCo (0: none)")
     ap.add_argument("--lead-in", type=float, default=0.1)
     ap.add_argument("--no-held", action="store_true", help="plan.held_liftoff = False")
+    ap.add_argument("--ds-settle", type=float, default=None, help="plan.ds_settle [s] (default 0.4)")
+    ap.add_argument("--ds-margin", type=float, default=None, help="plan.ds_margin [N] (default 0.05)")
     ap.add_argument("--no-saturate", action="store_true", help="own model: unlimited motors (diagnosis)")
     ap.add_argument("--landing-depth", type=float, default=0.0)
     ap.add_argument("--foot-radius", type=float, default=None, help="MuJoCo's foot sphere [m] (default 2 mm)")
@@ -133,6 +136,10 @@ def main() -> None:
         plan = replace(plan, ds_clearance=a.ds_clearance)
     if a.no_held:
         plan = replace(plan, held_liftoff=False)
+    if a.ds_settle is not None:
+        plan = replace(plan, ds_settle=a.ds_settle)
+    if a.ds_margin is not None:
+        plan = replace(plan, ds_margin=a.ds_margin)
     print(f"plan: {a.controller}, w = {a.w_I:g}/{a.w_y:g}/{a.w_dy:g}, ds {plan.ds_duration} s, "
           f"clearance {plan.ds_clearance}, samples {a.samples}, methods {plan.riccati_methods} "
           f"({time.perf_counter() - t0:.1f} s)")

@@ -87,6 +87,10 @@ class MujocoPlant:
         if adr != list(range(0, 3 * len(SENSOR_NAMES), 3)):  # the readout's slices below rely on it
             raise EngineError(f"the floating MJCF's sensors: expected {SENSOR_NAMES} of 3 values each in this "
                               f"order, found addresses {adr}")
+        at = {name: 3 * i for i, name in enumerate(SENSOR_NAMES)}  # sensordata's slices, from the names
+        self._forces = slice(at["hind_contact"], at["front_contact"] + 3)
+        self._joints = slice(at["P1"], at["P4"] + 3)
+        self._rolling = slice(at["hind_foot_point"], at["front_shin_z"] + 3)
 
     @property
     def tau_max(self) -> NDArray[np.float64] | None:
@@ -122,7 +126,7 @@ class MujocoPlant:
         [m, rad]: a foot sphere of radius r that rolls without sliding moves its centre by r dbeta, so
         dx - r dbeta (beta's change wrapped) is how far it slid. From the sensors (the feet's points,
         the shins' x and z axes: beta = atan2(z_x, x_x), xmat's first row)."""
-        s = self.data.sensordata[18:36].tolist()
+        s = self.data.sensordata[self._rolling].tolist()  # hind, front foot point; hind shin x, z; front shin x, z
         return (s[0], math.atan2(s[9], s[6]), s[3], math.atan2(s[15], s[12]))
 
     def slide(self, anchor: tuple[float, float, float, float]) -> tuple[float, float]:
@@ -146,7 +150,7 @@ class MujocoPlant:
 
     def lowest_joint(self) -> float:
         """Height of the lowest knee or hip P1..P4 [m] (from the sensors)."""
-        s = self.data.sensordata[6:18].tolist()
+        s = self.data.sensordata[self._joints].tolist()  # P1..P4, (x, y, z) each
         return min(s[2], s[5], s[8], s[11])
 
     def contact_forces(self) -> NDArray[np.float64]:
@@ -179,7 +183,7 @@ class MujocoPlant:
         """Ground reactions (Fx_hind, Fy_hind, Fx_front, Fy_front) [N] as :meth:`foot_forces`, plain floats:
         MuJoCo's contact sensors (each foot's net contact force, which it reports as the foot's force on
         the ground, hence the sign)."""
-        s = self.data.sensordata[:6].tolist()
+        s = self.data.sensordata[self._forces].tolist()  # hind, front foot's force on the ground
         return -s[0] + 0.0, -s[2] + 0.0, -s[3] + 0.0, -s[5] + 0.0  # + 0.0: no -0.0 without contact
 
     def foot_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

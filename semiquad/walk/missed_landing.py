@@ -160,8 +160,10 @@ class MissedLanding:
             self.landing = True
             self.h_touch = float(self.robot.joint_positions(q)[-1, 1])
             return None
+        h: float | None = None  # the foot's height, computed once where it is needed
         if self.landing:  # touched: a miss only once the foot has clearly left (a light contact reads 0 N at times)
-            if float(self.robot.joint_positions(q)[-1, 1]) < self.h_touch + TOUCH_RISE:
+            h = float(self.robot.joint_positions(q)[-1, 1])
+            if h < self.h_touch + TOUCH_RISE:
                 return None
             self.landing = False
         if not self.watching:
@@ -175,7 +177,8 @@ class MissedLanding:
         if not self.approached or v < 0 or t - self.t_miss < MISS_GAP:
             return None
         self.approached = False
-        h = float(self.robot.joint_positions(q)[-1, 1])
+        if h is None:
+            h = float(self.robot.joint_positions(q)[-1, 1])
         if h >= REACH_NEAR:
             return None
         self.misses += 1

@@ -81,3 +81,16 @@ def test_robustness_command_takes_the_landing_aim(tmp_path, capsys):
     rep = json.loads(out.read_text())
     assert rep["settings"]["landing_depth"] == 0.002 and rep["samples"] == 1
     assert "size +-0.5 % (lengths +-0.1 %)" in capsys.readouterr().out
+
+
+def test_robustness_ideal_runs_the_robots_under_perfect_tracking(tmp_path, capsys):
+    """`semiquad robustness --ideal`: the study's robots without MuJoCo; a missing gait file is a
+    one-line error (exit 2), not a traceback."""
+    out = tmp_path / "ideal.json"
+    assert main(["robustness", "--ideal", "--samples", "4", "--size", "0.005", "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["samples"] == 4 and rep["success_rate"] == 0.0 and len(rep["rows"]) == 4
+    assert rep["settings"]["gait"] == "thesis balanced gait"
+    assert "under perfect tracking" in capsys.readouterr().out
+    assert main(["robustness", "--ideal", "--gait", str(tmp_path / "missing.json")]) == 2
+    assert "cannot read gait file" in capsys.readouterr().err

@@ -1,7 +1,9 @@
 """``semiquad robustness``: the walk in MuJoCo on mismatched robots, pushes and rough ground.
 
 Prints the success rate, step-length errors, torques and the worst samples
-(:func:`semiquad.engine.robustness.robustness`); ``--json`` writes the whole table.
+(:func:`semiquad.engine.robustness.robustness`); ``--json`` writes the whole table. ``--ideal`` runs
+the same robots under perfect tracking of the gait's constraints instead, no MuJoCo and no controller
+(:func:`semiquad.engine.ideal_study.ideal_tracking_study`; ``--gait``/``--robot`` choose the design).
 """
 
 from __future__ import annotations
@@ -13,9 +15,37 @@ from pathlib import Path
 from semiquad.cli.mujoco_options import add_controller_options, landing
 
 
+def _ideal(args) -> int:
+    from semiquad.engine.ideal_study import ideal_tracking_study
+    from semiquad.model.robot import Robot
+    from semiquad.vhc.gait import compute_gait
+    from semiquad.vhc.gaitfile import load_gait, resolve_robot_path
+
+    doc = load_gait(args.gait)
+    robot = Robot.load(args.robot if args.robot is not None else resolve_robot_path(doc, args.gait))
+    rep = ideal_tracking_study(args.samples, size=args.size, seed=args.seed, robot=robot,
+                               nominal=compute_gait(robot, doc.gait))
+    mm = lambda d: f"min {1e3 * d['min']:.2f}, median {1e3 * d['median']:.2f}, max {1e3 * d['max']:.2f}"  # noqa: E731
+    print(f"{rep['samples']} robots, size +-{100 * args.size:g} % (lengths +-{20 * args.size:g} %), "
+          f"gait {doc.gait.name!r} under perfect tracking of its constraints")
+    print(f"every step switched and landed: {100 * rep['success_rate']:.0f} %; ended by {rep['kinds']}")
+    print(f"worst shortfall of a switch or landing [mrad]: {mm(rep['worst_shortfall_rad'])}")
+    print(f"swing foot above the ground where a step's last segment turned [mm]: {mm(rep['landing_gap_m'])}")
+    print(f"could stand in every double-support pose: {100 * rep['standing_rate']:.0f} %; least COM margin "
+          f"[mm]: {mm(rep['least_support_margin_m'])}")
+    for r in sorted(rep["rows"], key=lambda r: -r["worst_shortfall_rad"])[:5]:
+        print(f"  seed {r['seed']}: {r['kind']}: {r['reason'] or 'ok'}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
+
+
 def _cmd(args) -> int:
     from semiquad.engine.robustness import robustness
 
+    if args.ideal:
+        return _ideal(args)
     args.landing_depth, args.landing_aim = landing(args)
     rep = robustness(
         args.samples, steps=args.steps, size=args.size, push=args.push, terrain=args.terrain, seed=args.seed,
@@ -59,4 +89,8 @@ def register_cli(sub) -> None:
     add_controller_options(p)
     p.add_argument("--workers", type=int, default=2, help="processes (0: in this process; default 2)")
     p.add_argument("--json", help="write the report as JSON to this file")
+    p.add_argument("--ideal", action="store_true",
+                   help="the robots under perfect tracking of the gait's constraints (no MuJoCo; milliseconds each)")
+    p.add_argument("--gait", help="with --ideal: gait JSON (default: the shipped thesis gait)")
+    p.add_argument("--robot", help="with --ideal: robot TOML (default: the one the gait file names)")
     p.set_defaults(func=_cmd)

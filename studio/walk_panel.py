@@ -12,6 +12,9 @@ Engine "MuJoCo" (:func:`semiquad.engine.walk_mujoco`): the same controllers in M
 compliant contacts, at 1 kHz, with optional sensor noise and a one-sample delay; phases switch on
 the measured contacts; the run ends 'ok', 'fell', 'slipped' or 'diverged' with the reason. It plays
 in the same scene, with MuJoCo's contact forces drawn at the feet's centre of pressure.
+
+Below the walk, :class:`~studio.ideal_panel.IdealPanel` checks the same gait on mismatched robots
+with its constraints held exactly (no controller, no MuJoCo; milliseconds per robot).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from semiquad import walk
 from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
+from studio.ideal_panel import IdealPanel
 from studio.tracks import WalkTrack, make_track, measured_track
 
 __all__ = ["WalkPanel", "WalkTrack"]
@@ -134,6 +138,7 @@ class WalkPanel:
             pd = plots.empty_plot(("step", "step length [cm]", "single support [s]"))
             self.chart = panels.add_chart(gui, pd, title="per step (dashed: the gait's nominal)",
                                           axis_titles=("step", "length [cm], time [s]"), aspect=1.6)
+            self.ideal = IdealPanel(studio, gui)  # the same gait on mismatched robots, perfect tracking
         self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
         self.start.on_click(on_click_run(self.start_walk))
@@ -249,4 +254,5 @@ class WalkPanel:
 
     def close(self) -> None:
         self.task.close()
+        self.ideal.close()
 

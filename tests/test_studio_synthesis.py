@@ -435,3 +435,52 @@ def test_the_landing_aim_reaches_the_walks_plan(fresh, monkeypatch):
         wp.landing.value = 0.0
         wp.aim.value = "knee"
     assert seen == [(0.0, "knee"), (0.002, "knee"), (0.002, "vertical")]
+
+
+def test_the_robustness_check_runs_the_gait_on_mismatched_robots(fresh):
+    """Walk tab, "Check robots": the shipped gait on 10 robots at +-0.5 % with its constraints held
+    exactly; the summary and the chart are the library's study (sorted by the first landing's gap)."""
+    from semiquad.engine.ideal_study import ideal_tracking_study
+
+    ip = fresh.walk_panel.ideal
+    ip.spread.value, ip.robots.value = 0.5, 10
+    with progress_seen(ip.task, lambda f, m: m) as seen:
+        assert ip.start_check()
+        assert ip.task.wait(TIMEOUT)
+    assert any("robot 10 of 10" in m for m in seen)
+    rep = ip.report
+    assert rep is not None and rep["samples"] == 10 and rep["settings"]["size"] == 0.005
+    assert "**10 robots at +-0.5 %**" in ip.info.content and "switched and landed on **0**" in ip.info.content
+    direct = ideal_tracking_study(10, size=0.005, robot=fresh.robot, nominal=fresh.good.gait)
+    gaps = sorted(1e3 * r["landing_gaps_m"][0] for r in direct["rows"] if r["landing_gaps_m"])
+    shown = np.array(ip.chart.data[1])
+    assert len(shown) == 10 and np.allclose(shown[: len(gaps)], gaps) and np.all(np.isnan(shown[len(gaps):]))
+
+
+def test_the_robustness_check_cancels_and_reports_errors_without_a_traceback(fresh, monkeypatch):
+    from semiquad.engine.mujoco_plant import EngineError
+    from semiquad.progress import check_cancel
+
+    ip = fresh.walk_panel.ideal
+    entered = threading.Event()
+
+    def endless(n, *, cancel, **kw):
+        entered.set()
+        while not cancel.wait(0.005):
+            pass
+        check_cancel(cancel)
+
+    monkeypatch.setattr(ip, "study", endless)
+    assert ip.start_check()
+    assert entered.wait(TIMEOUT)
+    ip.task.cancel()
+    assert ip.task.wait(TIMEOUT)
+    assert ip.info.content.startswith("check cancelled") and ip.stop.disabled
+
+    def broken(n, **kw):
+        raise EngineError("n: expected a whole number >= 1, found 0")
+
+    monkeypatch.setattr(ip, "study", broken)
+    assert ip.start_check() and ip.task.wait(TIMEOUT)
+    assert ip.info.content == "check diagnosis: n: expected a whole number >= 1, found 0"
+    assert "Traceback" not in ip.info.content

@@ -241,6 +241,9 @@ def test_synthesis_and_walk_tabs_render_and_run(page, fresh):
     page.wait_for_function("() => document.body.innerText.includes('Walk the current gait')", timeout=60_000)
     page.wait_for_function("() => document.body.innerText.includes('lifting the foot')"
                            " && document.body.innerText.includes('per step (dashed')", timeout=60_000)
+    page.get_by_role("button", name="Check robots").click()  # the gait on 50 mismatched robots, perfect tracking
+    page.wait_for_function("() => document.body.innerText.includes('switched and landed on')", timeout=60_000)
+    assert fresh.walk_panel.ideal.report is not None and fresh.walk_panel.ideal.report["samples"] == 50
     page.get_by_role("tab", name="Tune").click()
 
 

@@ -10,7 +10,7 @@ with a gap up to ~3 mm walked and robots with 4.3 mm or more fell (docs/mujoco.m
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
@@ -19,6 +19,9 @@ from semiquad.progress import Cancelled
 from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
+
+if TYPE_CHECKING:
+    from viser import uplot
 
 GAP_ABSORBED = 3.0  # [mm] the largest ideal landing gap the MuJoCo walk absorbed (docs/mujoco.md, "Session 9")
 LABELS = ("robot (sorted)", "first step's landing gap [mm]", "second step's [mm]",
@@ -58,7 +61,7 @@ def ideal_plot(rep: dict[str, Any]) -> plots.PlotData:
     order = np.argsort(np.where(np.isfinite(first), first, np.inf), kind="stable")
     k = np.arange(1, len(rows) + 1, dtype=float)
     data = (k, first[order], second[order], np.full(len(rows), GAP_ABSORBED))
-    series = (
+    series: tuple[uplot.Series, ...] = (
         {"label": LABELS[0]},
         {"label": LABELS[1], "stroke": plots.PALETTE[0], "width": 0, "points": {"show": True, "size": 6}},
         {"label": LABELS[2], "stroke": plots.PALETTE[1], "width": 0, "points": {"show": True, "size": 5}},

@@ -103,6 +103,16 @@ def test_the_thesis_gait_leaves_every_mismatched_robot_off_its_switches_or_landi
     assert same["success_rate"] == 1.0 and same["kinds"]["ok"] == 3
 
 
+@pytest.mark.parametrize("size", [0.1, 0.2])
+def test_the_readmes_ideal_rows_at_10_and_20_percent(size):
+    """The README's rows with the study's defaults (50 robots, seed 0, the shipped gait and robot):
+    none keeps to the switches and landings; the landings that happen leave a median gap over 10 mm."""
+    rep = ideal_tracking_study(50, size=size)
+    assert rep["samples"] == 50 and rep["success_rate"] == 0.0 and rep["kinds"]["ok"] == 0
+    assert sum(rep["kinds"].values()) == 50 and rep["kinds"]["switch"] >= 15
+    assert rep["landing_gap_m"]["median"] > 0.01 and rep["standing_rate"] == 0.0
+
+
 def test_the_thesis_poses_hold_the_centre_of_mass_outside_the_feet(semiquad_robot, nominal):
     """The start and touchdown poses of the front step: -4.9 and -8.9 mm (behind the stance foot)."""
     q0, q1 = nominal.segments[0].profile.q[0], nominal.segments[1].profile.q[-1]

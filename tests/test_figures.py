@@ -63,3 +63,31 @@ def test_robustness_figure_from_the_studys_reports(tmp_path, capsys):
     assert main(["figures", str(tmp_path / "out"), "--robustness", str(bad)]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "robustness report" in err[0] and not (tmp_path / "out").exists()
+
+
+def test_ideal_tracking_figure_against_the_mismatch(tmp_path):
+    """The shipped gait under perfect tracking at two spreads: the curves are the study's numbers,
+    the figure is drawn, and bad spreads are refused."""
+    import numpy as np
+
+    from semiquad.engine.ideal_study import ideal_tracking_study
+    from semiquad.figures.ideal_figure import ideal_curves, ideal_tracking_figure
+    from semiquad.figures.robustness_figure import FigureError
+    from semiquad.model.robot import Robot
+    from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
+
+    robot = Robot.load()
+    nominal = compute_gait(robot, thesis_balanced_gait())
+    curves = ideal_curves(robot, nominal, (0.005, 0.1), n=10)
+    rep = ideal_tracking_study(10, size=0.005, robot=robot, nominal=nominal)
+    gaps = [r["landing_gaps_m"][0] for r in rep["rows"] if r["landing_gaps_m"]]
+    assert curves[0]["success_rate"] == rep["success_rate"]
+    assert curves[0]["landed_within"] == sum(g <= 3e-3 for g in gaps) / 10
+    assert curves[0]["gap_median"] == float(np.median(gaps)) and curves[0]["gap_p90"] == float(np.percentile(gaps, 90))
+    assert curves[1]["landed_within"] < curves[0]["landed_within"]  # 0 of 10 at +-10 %, 3 of 10 at +-0.5 %
+    png = ideal_tracking_figure(robot, nominal, tmp_path / "i.png", sizes=(0.005, 0.1), n=10)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    svg = ideal_tracking_figure(robot, nominal, tmp_path / "i.svg", sizes=(0.005, 0.1), n=10).read_text()
+    assert "every step switched and landed" in svg and "absorbed in MuJoCo" in svg
+    with pytest.raises(FigureError, match="expected spreads in"):
+        ideal_curves(robot, nominal, (0.0,))

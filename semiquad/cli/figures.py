@@ -1,6 +1,8 @@
 """``semiquad figures OUTDIR``: the thesis's Figures 7-9 and 13-15 as PNG and SVG; with
 ``--robustness REPORT.json ...`` also the MuJoCo robustness study's success against the mismatch's
-size (``robustness.png``/``.svg``, from ``semiquad robustness --json`` reports, one per size)."""
+size (``robustness.png``/``.svg``, from ``semiquad robustness --json`` reports, one per size); with
+``--ideal`` the gait on mismatched robots under perfect tracking against the mismatch's size
+(``ideal_tracking.png``/``.svg``, :mod:`semiquad.figures.ideal_figure`, a few seconds)."""
 
 from __future__ import annotations
 
@@ -21,6 +23,8 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", help="robot TOML (default: the one the gait file names)")
     p.add_argument("--robustness", nargs="+", metavar="REPORT",
                    help="also plot these `semiquad robustness --json` reports (one per size): success vs size")
+    p.add_argument("--ideal", action="store_true",
+                   help="also plot the gait on mismatched robots under perfect tracking against the mismatch's size")
 
     def cmd(args) -> int:
         reports = []
@@ -37,6 +41,17 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
         if reports:
             for suffix in ("png", "svg"):
                 print(robustness_figure(reports, Path(args.outdir) / f"robustness.{suffix}"))
+        if args.ideal:
+            from semiquad.figures.ideal_figure import ideal_tracking_figure
+            from semiquad.model.robot import Robot
+            from semiquad.vhc.gait import compute_gait
+            from semiquad.vhc.gaitfile import load_gait, resolve_robot_path
+
+            doc = load_gait(args.gait)
+            robot = Robot.load(args.robot if args.robot is not None else resolve_robot_path(doc, args.gait))
+            nominal = compute_gait(robot, doc.gait)
+            for suffix in ("png", "svg"):
+                print(ideal_tracking_figure(robot, nominal, Path(args.outdir) / f"ideal_tracking.{suffix}"))
         return 0
 
     p.set_defaults(func=cmd)

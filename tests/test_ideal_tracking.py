@@ -142,3 +142,12 @@ def test_the_ideal_landing_gap_predicts_the_mujoco_walk(semiquad_robot, nominal,
         res = walk_mujoco(plan, 1, robot_mismatch=perturbed_params(plan.robot.params, samples[seed]), observer=50.0,
                           record_dt=1.0)
         assert (res.touchdowns >= 1 and res.status == "ok") == lands, (seed, res.status, res.reason)
+
+
+def test_the_readmes_ideal_figure_numbers(semiquad_robot, nominal):
+    """README: the share of the 50 robots whose first landing turns within 3 mm of the ground, at
+    +-0.25, 1 and 10 % (`semiquad figures OUT --ideal`)."""
+    from semiquad.figures.ideal_figure import ideal_curves
+
+    rates = [c["landed_within"] for c in ideal_curves(semiquad_robot, nominal, (0.0025, 0.01, 0.1))]
+    assert rates == [0.72, 0.20, 0.02]

@@ -80,7 +80,16 @@ def test_robustness_command_takes_the_landing_aim(tmp_path, capsys):
                  "--landing-depth", "0.002", "--json", str(out)]) == 0
     rep = json.loads(out.read_text())
     assert rep["settings"]["landing_depth"] == 0.002 and rep["samples"] == 1
-    assert "size +-0.5 % (lengths +-0.1 %)" in capsys.readouterr().out
+    out_text = capsys.readouterr().out
+    assert "size +-0.5 % (lengths +-0.1 %)" in out_text and "under perfect tracking" in out_text
+    # each row carries the robot's ideal-tracking verdict, the same as the study's on its own
+    from semiquad.engine.ideal_study import ideal_tracking_study
+
+    alone = ideal_tracking_study(1, size=0.005)["rows"][0]
+    row = rep["rows"][0]["ideal"]
+    assert row["kind"] == alone["kind"] and row["landing_gaps_m"] == alone["landing_gaps_m"]
+    assert rep["ideal_first_landing_within"]["robots"] == int(bool(alone["landing_gaps_m"])
+                                                              and alone["landing_gaps_m"][0] <= 3e-3)
 
 
 def test_robustness_ideal_runs_the_robots_under_perfect_tracking(tmp_path, capsys):

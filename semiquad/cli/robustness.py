@@ -64,10 +64,14 @@ def _cmd(args) -> int:
     print(f"|step length error| [mm]: median {1e3 * e['median']:.3f}, p95 {1e3 * e['p95']:.3f}, "
           f"max {1e3 * e['max']:.3f}")
     print(f"max |u| per step [N m]: median {tq['median']:.2f}, p95 {tq['p95']:.2f}, max {tq['max']:.2f}")
+    w = rep["ideal_first_landing_within"]
+    print(f"under perfect tracking {w['robots']} robots' first landing turns within {1e3 * w['gap_m']:g} mm of "
+          f"the ground; {w['of_them_walked']} of them walked, {w['others_walked']} other robots walked")
     print("worst samples:")
     for r in rep["worst"]:
         s = r["sample"]
-        print(f"  seed {s['seed']}: {r['status']} after {r['steps']} steps ({r['reason']}); push {s['push']}")
+        print(f"  seed {s['seed']}: {r['status']} after {r['steps']} steps ({r['reason']}); push {s['push']}; "
+              f"perfect tracking: {r['ideal']['kind']}")
     if args.json:
         Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
         print(f"wrote {args.json}", file=sys.stderr)

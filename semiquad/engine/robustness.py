@@ -25,9 +25,13 @@ from semiquad.engine.mujoco_plant import EngineError
 from semiquad.engine.mujoco_walk import walk_mujoco
 from semiquad.engine.records import Push
 from semiquad.model.params import RobotParams, frozen_array
+from semiquad.model.robot import Robot
 from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report
+from semiquad.vhc.ideal_tracking import ideal_tracking
 from semiquad.walk.landing import AimDirection
+
+IDEAL_GAP_ABSORBED = 3e-3  # [m] the largest ideal landing gap the walk absorbed (docs/mujoco.md, "Session 9")
 
 
 class Sample(NamedTuple):
@@ -107,9 +111,12 @@ def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
                         push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0,
                         observer=observer, estimate=estimate)
+    ideal = ideal_tracking(Robot(params), plan.gait)  # what the gait itself leaves this robot (~4 ms)
     return {
         "sample": s._asdict(), "status": r.status, "reason": r.reason, "steps": len(r.steps),
         "touchdowns": r.touchdowns,
+        "ideal": {"kind": ideal.kind, "reason": ideal.reason, "worst_shortfall_rad": ideal.worst_shortfall,
+                  "landing_gaps_m": [g for g in (st.segments[-1].gap for st in ideal.steps) if np.isfinite(g)]},
         "step_length_error": [st.step_length - st.nominal_step_length for st in r.steps],
         "max_torque": [st.max_torque for st in r.steps], "slip": [st.stance_slip for st in r.steps],
         "sim_time": r.sim_time, "wall_time": r.wall_time,
@@ -180,8 +187,15 @@ def summarize(
     statuses: dict[str, int] = {}
     for r in rows:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    predicted = [r for r in rows if "ideal" in r and r["ideal"]["landing_gaps_m"]
+                 and r["ideal"]["landing_gaps_m"][0] <= IDEAL_GAP_ABSORBED]
     return {
         "settings": settings, "complete": complete, "samples": len(rows),
+        "ideal_first_landing_within": {  # robots whose first landing under perfect tracking turns within 3 mm
+            "gap_m": IDEAL_GAP_ABSORBED, "robots": len(predicted),
+            "of_them_walked": sum(r["status"] == "ok" and r["steps"] >= steps for r in predicted),
+            "others_walked": len(ok) - sum(r["status"] == "ok" and r["steps"] >= steps for r in predicted),
+        },
         "success_rate": len(ok) / len(rows) if rows else float("nan"), "statuses": statuses,
         "first_touchdown_rate": sum(r["touchdowns"] >= 1 for r in rows) / len(rows) if rows else float("nan"),
         "mean_steps": float(np.mean([r["steps"] for r in rows])) if rows else float("nan"),

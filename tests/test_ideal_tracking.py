@@ -97,7 +97,8 @@ def test_the_thesis_gait_leaves_every_mismatched_robot_off_its_switches_or_landi
     """The shipped gait (rest-to-rest half orbits that switch and land at turning points): already at
     +-0.5 % every one of 20 robots turns before a switch or lands with the foot up, up to 21 mm."""
     rep = ideal_tracking_study(20, size=0.005, robot=semiquad_robot, nominal=nominal)
-    assert rep["success_rate"] == 0.0 and rep["kinds"]["switch"] + rep["kinds"]["landing"] == 20
+    assert rep["success_rate"] == 0.0 and rep["kinds"] == {"ok": 0, "switch": 4, "landing": 16, "limits": 0,
+                                                           "dynamics": 0}
     assert rep["landing_gap_m"]["max"] > 0.01
     same = ideal_tracking_study(3, size=0.0, robot=semiquad_robot, nominal=nominal)
     assert same["success_rate"] == 1.0 and same["kinds"]["ok"] == 3
@@ -106,10 +107,13 @@ def test_the_thesis_gait_leaves_every_mismatched_robot_off_its_switches_or_landi
 @pytest.mark.parametrize("size", [0.1, 0.2])
 def test_the_readmes_ideal_rows_at_10_and_20_percent(size):
     """The README's rows with the study's defaults (50 robots, seed 0, the shipped gait and robot):
-    none keeps to the switches and landings; the landings that happen leave a median gap over 10 mm."""
+    none keeps to the switches and landings (how each ended, as the README counts them); the landings
+    that happen leave a median gap over 10 mm."""
     rep = ideal_tracking_study(50, size=size)
-    assert rep["samples"] == 50 and rep["success_rate"] == 0.0 and rep["kinds"]["ok"] == 0
-    assert sum(rep["kinds"].values()) == 50 and rep["kinds"]["switch"] >= 15
+    kinds, away = {0.1: ({"ok": 0, "switch": 3, "landing": 5, "limits": 13, "dynamics": 29}, 16),
+                   0.2: ({"ok": 0, "switch": 2, "landing": 2, "limits": 15, "dynamics": 31}, 19)}[size]
+    assert rep["samples"] == 50 and rep["success_rate"] == 0.0 and rep["kinds"] == kinds
+    assert sum("C1: from rest at theta = 2.8950 rad the plant moves away" in r["reason"] for r in rep["rows"]) == away
     assert rep["landing_gap_m"]["median"] > 0.01 and rep["standing_rate"] == 0.0
 
 

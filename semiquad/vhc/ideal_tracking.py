@@ -47,8 +47,9 @@ LANDING_TOL = 1e-3  # [m] a turn with the swing foot this close above the ground
 class IdealSegment:
     """One segment on the plant: where it started and ended, and why.
 
-    ``end``: 'switch' (reached the designed surface), 'touchdown', 'turning' (turned first), 'range'
-    (no turn within the search) or 'singular' (alpha vanished). ``shortfall`` [rad] >= 0: how far
+    ``end``: 'switch' (reached the designed surface), 'touchdown', 'turning' (turned first), 'away'
+    (from rest the plant accelerates away from the designed end), 'range' (no turn within the
+    search) or 'singular' (alpha vanished). ``shortfall`` [rad] >= 0: how far
     before the designed end the motion turned (0 when it got there); ``gap`` [m]: the swing foot's
     height where a step's last segment ended (0 at a touchdown, nan for other segments)."""
 
@@ -69,7 +70,8 @@ class IdealSegment:
 class IdealStep:
     """A step (the segments on one stance) on the plant. ``kind`` says how it ended: 'ok', 'switch'
     (turned before a switching surface), 'landing' (turned with the swing foot up), 'limits' (a check
-    of the profile failed) or 'dynamics' (alpha vanished, or no turn within the search); ``reason``
+    of the profile failed) or 'dynamics' (alpha vanished, no turn within the search, or from rest the
+    plant moves away from the designed end); ``reason``
     says where and by how much ('' when ok)."""
 
     segments: tuple[IdealSegment, ...]
@@ -136,7 +138,7 @@ def ideal_tracking(plant: Robot, nominal: GaitResult, *, jump_tol: float = JUMP_
             seg = _segment(model, nom, theta, dtheta, following=following, jump_tol=jump_tol,
                            landing_tol=landing_tol, search=search, samples=samples, mu=nominal.gait.mu)
             segs.append(seg)
-            if not seg.report.ok or seg.end in ("range", "singular", "turning"):
+            if not seg.report.ok or seg.end in ("range", "singular", "turning", "away"):
                 kind, reason = _reason(seg, last)
                 break
             theta, dtheta = seg.theta_end, seg.dtheta_end
@@ -164,7 +166,7 @@ def _segment(model: Robot, nom: SegmentResult, theta: float, dtheta: float, *, f
                 return stopped(back.end, back.theta_end)
             th, dth = back.theta_end, 0.0
         if dth == 0 and float(acceleration(model, cs, th, 0.0)) * direction <= 0:
-            return stopped("turning", th)  # from rest the plant moves away from the designed end
+            return stopped("away", th)  # from rest the plant moves away from the designed end
         sw = half_swing(model, cs, th, dth, search=search, samples=samples,
                         theta_switch=None if last else goal, stop_at_touchdown=last)
     except ReducedDynamicsError:
@@ -191,6 +193,9 @@ def _reason(seg: IdealSegment, last: bool) -> tuple[str, str]:
         return "limits", f"{seg.label}: {seg.report.failures[0].message}"
     if seg.end == "singular":
         return "dynamics", f"{seg.label}: alpha vanishes on the way from theta = {seg.theta0:.4f} rad"
+    if seg.end == "away":
+        return "dynamics", (f"{seg.label}: from rest at theta = {seg.theta_end:.4f} rad the plant moves away from "
+                            f"its designed end {seg.designed_end:.4f} rad")
     if seg.end == "range":
         return "dynamics", f"{seg.label}: no turn or switch within the search from theta = {seg.theta0:.4f} rad"
     if last:

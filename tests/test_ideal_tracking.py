@@ -155,3 +155,17 @@ def test_the_readmes_ideal_figure_numbers(semiquad_robot, nominal):
 
     rates = [c["landed_within"] for c in ideal_curves(semiquad_robot, nominal, (0.0025, 0.01, 0.1))]
     assert rates == [0.72, 0.20, 0.02]
+
+
+def test_a_set_whose_start_the_plant_leaves_backwards_is_reported_as_such(semiquad_robot, nominal):
+    """+-10 % robot 0: at C1's start, at rest, eq. (12)'s acceleration on the plant points away from
+    C1's end (on the design robot towards it), and the verdict names it instead of a shortfall."""
+    from semiquad.vhc.reduced_coefficients import acceleration
+
+    c1, th0 = nominal.segments[0].constraints, nominal.segments[0].swing.theta0
+    plant = _plant(semiquad_robot, 0, 0.1)
+    assert acceleration(semiquad_robot, c1, th0, 0.0) > 0 > acceleration(plant, c1, th0, 0.0)
+    res = ideal_tracking(plant, nominal)
+    seg = res.steps[0].segments[0]
+    assert res.kind == "dynamics" and seg.end == "away" and seg.shortfall == pytest.approx(0.015006, abs=1e-5)
+    assert res.reason.startswith("C1: from rest at theta = 2.8950 rad the plant moves away from its designed end")

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from semiquad.engine import walk_mujoco
-from semiquad.engine.ideal_study import ideal_tracking_study, support_margin
+from semiquad.engine.ideal_study import ideal_tracking_study
 from semiquad.engine.robustness import draw_samples, perturbed_params
 from semiquad.model.params import frozen_array
 from semiquad.model.robot import Robot
+from semiquad.synthesis.optimize import com_margin
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.gait import Gait, Segment, compute_gait, thesis_balanced_gait
 from semiquad.vhc.ideal_tracking import ideal_tracking
@@ -120,7 +121,7 @@ def test_the_readmes_ideal_rows_at_10_and_20_percent(size):
 def test_the_thesis_poses_hold_the_centre_of_mass_outside_the_feet(semiquad_robot, nominal):
     """The start and touchdown poses of the front step: -4.9 and -8.9 mm (behind the stance foot)."""
     q0, q1 = nominal.segments[0].profile.q[0], nominal.segments[1].profile.q[-1]
-    m0, m1 = support_margin(semiquad_robot, q0), support_margin(semiquad_robot, q1)
+    m0, m1 = com_margin(semiquad_robot, q0), com_margin(semiquad_robot, q1)
     assert -6e-3 < m0 < -4e-3 and -10e-3 < m1 < -8e-3
     P = semiquad_robot.joint_positions(q0)
     assert abs(m0 - (semiquad_robot.com(q0)[0] - P[0, 0])) < 1e-15  # behind the hind (stance) foot

@@ -13,39 +13,31 @@ import threading
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from semiquad.engine.mujoco_plant import EngineError
 from semiquad.engine.robustness import draw_samples, perturbed_params
 from semiquad.model.robot import Robot
 from semiquad.model.symmetry import hind_step_robot
 from semiquad.progress import Progress, check_cancel, report
+from semiquad.synthesis.optimize import com_margin
 from semiquad.vhc.gait import GaitResult, compute_gait, thesis_balanced_gait
 from semiquad.vhc.ideal_tracking import JUMP_TOL, LANDING_TOL, ideal_tracking
 
 KINDS = ("ok", "switch", "landing", "limits", "dynamics")
 
 
-def support_margin(robot: Robot, q: npt.ArrayLike) -> float:
-    """How far the centre of mass lies horizontally inside the two feet in the pinned pose q (n,)
-    [rad], both feet on the ground [m]: min(x_c - x_rear, x_fore - x_c); negative outside."""
-    P = robot.joint_positions(q)
-    x = float(robot.com(q)[0])
-    lo, hi = sorted((float(P[0, 0]), float(P[-1, 0])))
-    return min(x - lo, hi - x)
-
-
 def double_support_margins(plant: Robot, nominal: GaitResult) -> list[float]:
-    """:func:`support_margin` of the plant at every step's start and touchdown pose (in order) [m]."""
+    """:func:`~semiquad.synthesis.optimize.com_margin` of the plant at every step's start and touchdown
+    pose (in order) [m]: how far its centre of mass lies inside the feet, negative outside."""
     hind, _ = hind_step_robot(plant)
     out = []
     segs = nominal.segments
     for i, r in enumerate(segs):
         model = hind if r.segment.mirrored else plant
         if i == 0 or segs[i - 1].segment.mirrored != r.segment.mirrored:
-            out.append(support_margin(model, r.profile.q[0]))
+            out.append(com_margin(model, r.profile.q[0]))
         if i + 1 == len(segs) or segs[i + 1].segment.mirrored != r.segment.mirrored:
-            out.append(support_margin(model, r.profile.q[-1]))
+            out.append(com_margin(model, r.profile.q[-1]))
     return out
 
 

@@ -245,15 +245,17 @@ class StepEvaluator:
 
 def com_margin(robot: Robot, *poses: npt.ArrayLike) -> float:
     """The least horizontal distance of the centre of mass inside the two feet over the given pinned
-    poses q (n,) [rad] (both feet on the ground there): min over poses of min(x_c - x_P0, x_Pn - x_c) [m],
-    with P_0 the stance foot and P_n the swing foot (the feet in x order for a forward step). Negative:
-    the COM is outside the feet (the thesis gait's start and touchdown: -4.9 and -8.9 mm, behind the
-    stance foot). At rest the swing foot then carries W margin / l of the weight W (feet l apart)."""
+    poses q (n,) [rad] (both feet on the ground there): min over poses of min(x_c - x_rear, x_fore - x_c)
+    [m], the feet P_0 (stance) and P_n (swing) in x order, so that a hind step's mirrored chain counts
+    the same way. Negative: the COM is outside the feet (the thesis gait's start and touchdown: -4.9
+    and -8.9 mm, behind the stance foot). At rest the swing foot then carries W margin / l of the
+    weight W (feet l apart)."""
     out = math.inf
     for q in poses:
         P = robot.joint_positions(q)
         x = float(robot.com(q)[0])
-        out = min(out, x - float(P[0, 0]), float(P[-1, 0]) - x)
+        rear, fore = sorted((float(P[0, 0]), float(P[-1, 0])))
+        out = min(out, x - rear, fore - x)
     return out
 
 

@@ -174,3 +174,71 @@ def test_switch_just_short_of_a_turning_point(semiquad_robot, sets):
     m = rd.integrate(semiquad_robot, cs, th_s, float(first.dtheta[-1]), stop_at=("turning",))
     assert abs(m.t[-1] - rest.duration) < 1e-6 * full.duration
     assert abs(first.duration + rest.duration - full.duration) < 1e-6 * full.duration
+
+
+# Constraint sets from scripts/search_inside_gait.py's parametrization (cubics q2..q5 of theta, rows
+# highest power first) on which the closed form once disagreed with time integration because its
+# 1e-3 rad splines did not resolve a = 2 beta / alpha (docs/mujoco.md, "Session 8"):
+# alpha crosses zero 2 mrad past where the old closed form reported a turning point ...
+_RUNS_INTO_ALPHA_ZERO = (2.7031351596704773, [
+    [732.2597446887919, -6197.554353833368, 17478.347051391735, -16423.40764784412],
+    [-593.0122294042925, 4994.244238750202, -14012.863119289972, 13100.927716918122],
+    [1219.7482419877865, -10250.366841997715, 28703.96587233885, -26784.647898566345],
+    [-267.70355095669026, 2269.5579208346317, -6421.201970419682, 6063.620882816045]])
+# ... and two that turn within a few spline steps of the start, where the old one turned (spuriously)
+# after exactly one step (with a half period of 1e146 s on the first)
+_TURNS_WITHIN_A_FEW_STEPS = [
+    (2.5947813152350663, [
+        [4039202.876548381, -31468022.87109319, 81718654.0765941, -70737695.82857054],
+        [-4609917.655392593, 35971029.58224772, -93559980.09755552, 81115703.16053866],
+        [-1819083.86272993, 14212474.281515172, -37013863.37977095, 32131936.624740947],
+        [-6712361.673951715, 52355283.922751054, -136120576.38980398, 117968248.90742679]]),
+    (2.609761532565302, [
+        [-183048.5524530629, 1442138.6945074338, -3787205.7397227674, 3315141.602103996],
+        [95789.9181476739, -754504.7694736099, 1980922.5836937083, -1733548.0886850697],
+        [-112481.87617336286, 887069.2687085144, -2331788.44417292, 2043041.952983499],
+        [297176.26792645094, -2341857.7787241433, 6151479.962038023, -5386061.668632333]]),
+]
+
+
+def test_no_turning_point_next_to_alpha_zero(semiquad_robot):
+    """Where the motion runs into alpha = 0 (Y = dtheta^2 grows without bound), the closed form names
+    the same theta as time integration rather than a turning point its splines made up."""
+    import re
+
+    theta0, rows = _RUNS_INTO_ALPHA_ZERO
+    cs = polynomial_constraints(rows)
+    found = []
+    for solve in (lambda: rd.half_swing(semiquad_robot, cs, theta0),
+                  lambda: rd.integrate(semiquad_robot, cs, theta0, t_max=5.0, stop_at=("turning",))):
+        with pytest.raises(rd.ReducedDynamicsError, match=r"alpha\(theta\) vanishes at theta = ") as e:
+            solve()
+        found.append(float(re.search(r"theta = ([0-9.]+)", str(e.value)).group(1)))
+    assert abs(found[0] - found[1]) < 1e-4
+    assert abs(found[0] - theta0) > 0.08  # 84 mrad from the start
+
+
+@pytest.mark.parametrize("case", range(len(_TURNS_WITHIN_A_FEW_STEPS)))
+def test_turning_point_within_a_few_spline_steps(semiquad_robot, case):
+    """A swing of 2-7 mrad on a set whose alpha and beta change by tens of % per 1e-3 rad step:
+    turning point and half period as time integration's (the step is refined until resolved)."""
+    theta0, rows = _TURNS_WITHIN_A_FEW_STEPS[case]
+    cs = polynomial_constraints(rows)
+    sw = rd.half_swing(semiquad_robot, cs, theta0)
+    m = rd.integrate(semiquad_robot, cs, theta0, t_max=5.0, stop_at=("turning",))
+    assert sw.end == "turning" and m.end == "turning"
+    assert 1.5e-3 < abs(sw.theta_end - theta0) < 1e-2
+    assert abs(sw.theta_end - m.theta[-1]) < 1e-8
+    assert abs(sw.duration - m.t[-1]) < 1e-5 * m.t[-1]
+
+
+def test_thesis_swings_keep_the_default_step(semiquad_robot, sets):
+    """The refinement only acts where the default splines are unresolved; on the thesis sets the
+    default 1e-3 rad step is already converged: a 4x finer one moves the turning point by < 2e-9 rad
+    and the half period by < 1e-6 (measured 8.9e-10 rad and 1.1e-7 on C1)."""
+    for name, th0 in (("C1", 2.895), ("C2", 2.79)):
+        a = rd.half_swing(semiquad_robot, sets[name], th0)
+        b = rd.half_swing(semiquad_robot, sets[name], th0, step=2.5e-4)
+        assert a.end == b.end == "turning"
+        assert abs(a.theta_end - b.theta_end) < 2e-9
+        assert abs(a.duration - b.duration) < 1e-6 * a.duration

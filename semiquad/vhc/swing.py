@@ -70,11 +70,14 @@ def half_swing(
         search: how far from theta0 [rad] to look for the turning point.
         theta_switch: stop earlier where theta reaches this value (a switching surface theta = theta_s).
         stop_at_touchdown: stop where the swing foot reaches the ground moving down.
-        step: spline sampling of a, b [rad]; samples: output samples (the time quadrature uses 8
-            Gauss nodes between consecutive samples).
+        step: spline sampling of a, b [rad], refined (down to step / 256) where step x |a| or the
+            relative change of alpha per step exceeds 0.1 over the swing (near alpha = 0, the splines
+            could otherwise make up a turning point); samples: output samples (the time quadrature
+            uses 8 Gauss nodes between consecutive samples).
 
     Raises:
-        ReducedDynamicsError: alpha vanishes on the way (naming theta), or the state does not move.
+        ReducedDynamicsError: alpha vanishes on the way (naming theta), the splines do not resolve
+            the motion even at the finest step (naming theta), or the state does not move.
     """
     theta0 = float(theta0)
     dtheta0 = float(dtheta0)
@@ -86,6 +89,56 @@ def half_swing(
             raise ReducedDynamicsError(f"theta0 = {theta0:.6f} rad is an equilibrium (gamma = 0): no motion")
         direction = 1 if ddth0 > 0 else -1
     Y0 = dtheta0**2
+    # the splines must resolve a = 2 beta / alpha and alpha itself over the swing; where they do not
+    # (alpha near 0, or a set that bends on a scale finer than the step) refine the step and solve again
+    h = step
+    while True:
+        pint, theta_end, end = _find_end(robot, cs, theta0, direction, Y0, search, theta_switch,
+                                         stop_at_touchdown, h)
+        r, where = _resolution(pint, theta0, theta_end)
+        if r <= _RESOLVED:
+            break
+        if h <= step / _MAX_REFINEMENT:
+            raise ReducedDynamicsError(
+                f"the closed form does not resolve the motion from theta0 = {theta0:.6f} rad near theta = "
+                f"{where:.6f} rad (alpha = {float(np.interp(where, pint.theta, pint.alpha)):.3g}): "
+                f"step x max(|2 beta/alpha|, |d alpha|/|alpha|) = {r:.3g} > {_RESOLVED} even with a "
+                f"{h:.3g} rad step (alpha nearly vanishes, or the set bends faster than that)"
+            )
+        h = max(h * 0.5 * _RESOLVED / r, step / _MAX_REFINEMENT)
+    if abs(theta_end - theta0) < 1e-12:
+        raise ReducedDynamicsError(f"no motion from theta0 = {theta0:.6f} rad")
+    # time by quadrature in phi: theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi], whose
+    # dtheta/dphi vanishes at both ends and cancels the 1/sqrt(Y) singularities of a swing from or to rest
+    span = theta_end - theta0
+    floor = _rest_floor(pint, theta0, theta_end, Y0, end)
+    # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval (a
+    # composite rule, so that a switch just short of a turning point, where Y nearly vanishes at the
+    # end, is still resolved)
+    q = _phi_quadrature(samples)
+    th = theta0 + span * q.one_minus_cos / 2  # theta(phi) at the samples
+    pieces = q.half * np.sum(q.weights * _dt_dphi(pint, theta0, span, q, Y0, floor), axis=-1)
+    t = np.concatenate([[0.0], np.cumsum(pieces)])
+    duration = float(t[-1])
+    Y = np.clip(pint.Y(th, Y0), 0.0, None)
+    if end == "turning":
+        Y[-1] = 0.0
+    dth = direction * np.sqrt(Y)
+    terms = curve_terms(robot, cs, th)
+    co = Coefficients(terms.alpha, terms.beta, terms.gamma)
+    ddth = -(co.beta[:, 0] * Y + co.gamma[:, 0]) / co.alpha[:, 0]
+    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth, co, terms)
+
+
+# the splines of PhaseIntegrals are trusted where step x |a| and the relative change of alpha per step
+# stay below _RESOLVED (the thesis sets: 0.021 and 0.011 at the 1e-3 rad default); else the step is
+# refined down to step / _MAX_REFINEMENT
+_RESOLVED = 0.1
+_MAX_REFINEMENT = 256
+
+
+def _find_end(robot, cs, theta0, direction, Y0, search, theta_switch, stop_at_touchdown, step):
+    """(PhaseIntegrals, theta_end, end) of the swing from theta0 with splines every ``step`` rad."""
     # look for the turning point in a short window first (most swings are small), then the full one
     for window in sorted({min(search, 0.15), min(search, 0.3), search}):
         far = theta0 + direction * window
@@ -119,28 +172,24 @@ def half_swing(
         td = _touchdown_theta(robot, cs, grid, theta_end, direction)
         if td is not None:
             theta_end, end = td, "touchdown"
-    if abs(theta_end - theta0) < 1e-12:
-        raise ReducedDynamicsError(f"no motion from theta0 = {theta0:.6f} rad")
-    # time by quadrature in phi: theta = theta0 + span (1 - cos phi) / 2, phi in [0, pi], whose
-    # dtheta/dphi vanishes at both ends and cancels the 1/sqrt(Y) singularities of a swing from or to rest
-    span = theta_end - theta0
-    floor = _rest_floor(pint, theta0, theta_end, Y0, end)
-    # samples, uniform in phi; cumulative time by 8-point Gauss-Legendre on each sub-interval (a
-    # composite rule, so that a switch just short of a turning point, where Y nearly vanishes at the
-    # end, is still resolved)
-    q = _phi_quadrature(samples)
-    th = theta0 + span * q.one_minus_cos / 2  # theta(phi) at the samples
-    pieces = q.half * np.sum(q.weights * _dt_dphi(pint, theta0, span, q, Y0, floor), axis=-1)
-    t = np.concatenate([[0.0], np.cumsum(pieces)])
-    duration = float(t[-1])
-    Y = np.clip(pint.Y(th, Y0), 0.0, None)
-    if end == "turning":
-        Y[-1] = 0.0
-    dth = direction * np.sqrt(Y)
-    terms = curve_terms(robot, cs, th)
-    co = Coefficients(terms.alpha, terms.beta, terms.gamma)
-    ddth = -(co.beta[:, 0] * Y + co.gamma[:, 0]) / co.alpha[:, 0]
-    return HalfSwing(theta0, dtheta0, direction, float(theta_end), duration, end, t, th, dth, ddth, co, terms)
+    return pint, theta_end, end
+
+
+def _resolution(pint, theta0, theta_end):
+    """max over the spline nodes within a step of [theta0, theta_end] of step x max(|2 beta / alpha|,
+    |alpha_{i+1} - alpha_i| / min |alpha|), and the theta [rad] where it is largest."""
+    th, al = pint.theta, pint.alpha
+    h = float(th[1] - th[0])
+    lo, hi = min(theta0, theta_end) - h, max(theta0, theta_end) + h
+    sel = np.flatnonzero((th >= lo) & (th <= hi))
+    if sel.size == 0:
+        return 0.0, theta0
+    sel = np.arange(max(int(sel[0]) - 1, 0), min(int(sel[-1]) + 2, th.size))
+    a = h * np.abs(2 * pint.beta[sel] / al[sel])
+    rel = np.abs(np.diff(al[sel])) / np.minimum(np.abs(al[sel][1:]), np.abs(al[sel][:-1]))
+    both = np.maximum(a, np.concatenate([rel, [0.0]]) if rel.size else 0.0)
+    k = int(np.argmax(both))
+    return float(both[k]), float(th[sel][k])
 
 
 @functools.lru_cache(maxsize=8)

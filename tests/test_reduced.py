@@ -185,8 +185,10 @@ _RUNS_INTO_ALPHA_ZERO = (2.7031351596704773, [
     [-593.0122294042925, 4994.244238750202, -14012.863119289972, 13100.927716918122],
     [1219.7482419877865, -10250.366841997715, 28703.96587233885, -26784.647898566345],
     [-267.70355095669026, 2269.5579208346317, -6421.201970419682, 6063.620882816045]])
-# ... and two that turn within a few spline steps of the start, where the old one turned (spuriously)
-# after exactly one step (with a half period of 1e146 s on the first)
+# ... and three that turn within a few spline steps of the start (the last after 0.35 mrad, a third of
+# one), where the old one turned (spuriously) after exactly one step, with half periods of 1e146 s on
+# the first and the last (there the sums of the splines also ran from the far end of their window,
+# where exp(A) ~ 1e100 swamped the values near theta0)
 _TURNS_WITHIN_A_FEW_STEPS = [
     (2.5947813152350663, [
         [4039202.876548381, -31468022.87109319, 81718654.0765941, -70737695.82857054],
@@ -198,6 +200,11 @@ _TURNS_WITHIN_A_FEW_STEPS = [
         [95789.9181476739, -754504.7694736099, 1980922.5836937083, -1733548.0886850697],
         [-112481.87617336286, 887069.2687085144, -2331788.44417292, 2043041.952983499],
         [297176.26792645094, -2341857.7787241433, 6151479.962038023, -5386061.668632333]]),
+    (2.679044706029761, [
+        [6138920.479717195, -49390639.88898239, 132457263.45915788, -118409182.63528278],
+        [-16801254.13139978, 135220040.6466568, -362759476.9866098, 324395499.0352736],
+        [4732278.5683548, -38092824.24414738, 102210433.33828601, -91416895.9690802],
+        [-15369988.282269515, 123737114.81482333, -332051013.2326912, 297021584.3623095]]),
 ]
 
 
@@ -220,16 +227,17 @@ def test_no_turning_point_next_to_alpha_zero(semiquad_robot):
 
 @pytest.mark.parametrize("case", range(len(_TURNS_WITHIN_A_FEW_STEPS)))
 def test_turning_point_within_a_few_spline_steps(semiquad_robot, case):
-    """A swing of 2-7 mrad on a set whose alpha and beta change by tens of % per 1e-3 rad step:
-    turning point and half period as time integration's (the step is refined until resolved)."""
+    """A swing of 0.35-7 mrad on a set whose alpha and beta change by tens of % per 1e-3 rad step:
+    turning point and half period as time integration's (the step is refined until resolved;
+    measured: within 3e-11 rad and 1.4e-7 relative)."""
     theta0, rows = _TURNS_WITHIN_A_FEW_STEPS[case]
     cs = polynomial_constraints(rows)
     sw = rd.half_swing(semiquad_robot, cs, theta0)
     m = rd.integrate(semiquad_robot, cs, theta0, t_max=5.0, stop_at=("turning",))
     assert sw.end == "turning" and m.end == "turning"
-    assert 1.5e-3 < abs(sw.theta_end - theta0) < 1e-2
+    assert 3e-4 < abs(sw.theta_end - theta0) < 1e-2
     assert abs(sw.theta_end - m.theta[-1]) < 1e-8
-    assert abs(sw.duration - m.t[-1]) < 1e-5 * m.t[-1]
+    assert abs(sw.duration - m.t[-1]) < 1e-6 * m.t[-1]
 
 
 def test_thesis_swings_keep_the_default_step(semiquad_robot, sets):

@@ -23,15 +23,19 @@ class _Antiderivative:
     """G(x) = int_{x_0}^{x} f on a uniform grid, from samples of f and f', with O(h^4) error.
 
     Node values by the end-corrected trapezoid rule, h/2 (f_i + f_i+1) + h^2/12 (f'_i - f'_i+1); between
-    nodes the cubic Hermite interpolant of G, whose derivatives at the nodes are f_i themselves.
+    nodes the cubic Hermite interpolant of G, whose derivatives at the nodes are f_i themselves. The
+    sums run outward from node ``anchor`` (G = 0 there), so that a large integral far from it (where
+    exp(A) is huge) cannot swamp the values near it by cancellation.
     """
 
-    def __init__(self, x: NDArray[np.float64], f: NDArray[np.float64], df: NDArray[np.float64]):
+    def __init__(self, x: NDArray[np.float64], f: NDArray[np.float64], df: NDArray[np.float64],
+                 anchor: int = 0):
         self.x0 = float(x[0])
         self.h = float(x[1] - x[0])
         self.f = f
         steps = 0.5 * self.h * (f[:-1] + f[1:]) + self.h**2 / 12 * (df[:-1] - df[1:])
-        self.nodes = np.concatenate([[0.0], np.cumsum(steps)])
+        below = -np.cumsum(steps[:anchor][::-1])[::-1]
+        self.nodes = np.concatenate([below, [0.0], np.cumsum(steps[anchor:])])
 
     def basis(self, t) -> tuple:
         """The piece index and the four Hermite weights at t (shared by every antiderivative on the
@@ -131,12 +135,13 @@ class PhaseIntegrals:
         a = 2 * be / al
         b = -2 * ga / al
         h = float(th[1] - th[0])
-        A = _Antiderivative(th, a, _gradient(a, h))
+        i0 = int(np.argmin(np.abs(th - theta0)))
+        A = _Antiderivative(th, a, _gradient(a, h), i0)
         A0 = A.value(self.theta0)
         ex = np.exp(A.nodes - A0)
         e = ex * b  # integrand of F at the nodes, and its derivative
         de = ex * (a * b + _gradient(b, h))
-        F = _Antiderivative(th, e, de)
+        F = _Antiderivative(th, e, de, i0)
         F0 = F.value(self.theta0)
         self._Araw, self._A0 = A, A0
         self._Fraw, self._F0 = F, F0

@@ -182,3 +182,22 @@ def test_document_keeps_robot_reference():
     doc = GaitDocument(thesis_balanced_gait(), "x.toml", "abc")
     again = loads_gait(dumps_gait(doc))
     assert (again.robot_file, again.robot_sha256) == ("x.toml", "abc")
+
+
+def test_a_step_that_ends_with_the_swing_foot_in_the_air_fails_its_landing(semiquad_robot):
+    """C1 alone as a step: it ends at C1's turning point with the front foot 155 mm up, which the
+    report names (before, the touchdown-velocity check passed it: the foot is at rest there). The
+    thesis gait's steps end 0.002 and 0.005 mm below the ground."""
+    from semiquad.vhc.feasibility import check_landing_height
+    from semiquad.vhc.gait import Gait, Segment, compute_gait, thesis_balanced_gait
+
+    g = thesis_balanced_gait()
+    alone = Gait(g.sets, (Segment("C1", start_theta=2.895),), name="C1 alone")
+    res = compute_gait(semiquad_robot, alone)
+    bad = [c for c in res.report.failures if c.name == "landing height"]
+    assert len(bad) == 1 and "155.36 mm from the ground" in bad[0].message and "a missed landing" in bad[0].message
+    thesis = compute_gait(semiquad_robot, g)
+    heights = [c for c in thesis.report.checks if c.name == "landing height"]
+    assert len(heights) == 2 and all(c.ok for c in heights)
+    assert not check_landing_height(-0.0021, where="x", theta=0.0, t=0.0).ok  # through the ground
+    assert "below the ground" in check_landing_height(-0.0021, where="x", theta=0.0, t=0.0).message

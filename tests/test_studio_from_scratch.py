@@ -48,7 +48,8 @@ def test_the_cli_says_it_starts_from_scratch(capsys):
 
 def test_sets_and_the_mirrored_step_are_added_from_the_page(tmp_path):
     """From a starter design: 'Add a constraint set' (a copy of the line from the turning point) and,
-    on a symmetric robot, 'Add the mirrored step' give a gait that computes with every check passing;
+    on a symmetric robot, 'Add the mirrored step' give a gait that computes with every check passing
+    but the landing height (the starter rocks in the air: its steps never put the swing foot down);
     each is one undo step; a robot without the symmetry is not offered the mirrored step."""
     path = ASSETS / "robots" / "acrobot.toml"
     robot = sq.Robot.load(path)
@@ -63,7 +64,9 @@ def test_sets_and_the_mirrored_step_are_added_from_the_page(tmp_path):
         assert s.structure.add_mirrored_step().ok and s.wait_idle(TIMEOUT)
         segs = s.state.design.segments
         assert [(g.set, g.mirrored) for g in segs] == [("S1", False), ("S2", False), ("S2", True), ("S1", True)]
-        assert s.good is not None and not s.good.gait.report.failures, s.good.gait.report.text()
+        # every check passes but the steps' landings: the starter's swing foot never reaches the ground
+        assert s.good is not None and {c.name for c in s.good.gait.report.failures} == {"landing height"}, \
+            s.good.gait.report.text()
         assert s.structure.add_mirror_button.disabled  # once only
         assert not s.structure.add_mirrored_step().ok
         s.undo()

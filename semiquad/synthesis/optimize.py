@@ -53,6 +53,7 @@ from semiquad.model.robot import Robot
 from semiquad.progress import Progress, cancelled, report
 from semiquad.synthesis.step_problem import CRITERIA, OptimizeError, StepProblem
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
+from semiquad.vhc.feasibility import LAND_TOL  # a second set that turns with the foot this close has landed
 from semiquad.vhc.gait import (
     C2_DEFINITION,
     Gait,
@@ -68,7 +69,6 @@ __all__ = ["CRITERIA", "OptimizeError", "StepEvaluation", "StepEvaluator", "Step
            "optimize_step"]
 
 PENALTY = 1e3
-LAND_TOL = 2e-3  # [m] a second set that turns with the foot this close to the ground has landed
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 Checks on a :class:`~semiquad.vhc.profile.MotionProfile`: the stance foot stays on the ground (Fy > 0) and
 inside the friction cone |Fx| <= mu Fy, the swing foot stays above the ground (to a tolerance, since
 it starts and ends on it), joint ranges, joint speed and torque limits from the robot file. Gait
-checks add the configuration jump at each switching surface and the swing foot's touchdown velocity.
+checks add the configuration jump at each switching surface, and at each step's end the swing foot's
+touchdown velocity and its height (the step must end with the foot on the ground).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from numpy.typing import NDArray
 
 from semiquad.model.params import Limits
 from semiquad.vhc.profile import MotionProfile
+
+LAND_TOL = 2e-3  # [m] a step's last segment that ends with the swing foot this close to the ground has landed
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,18 @@ def check_switch(jump: float, *, where: str, theta: float, t: float, tol: float 
     ok = jump <= tol
     msg = f"configuration jump {1e3 * jump:.2f} mrad" + ("" if ok else f" > {1e3 * tol:g} mrad")
     return Check("continuity at switch", ok, tol - jump, "rad", msg + f" at theta = {theta:.4f} rad", t, theta, where)
+
+
+def check_landing_height(height: float, *, where: str, theta: float, t: float, tol: float = LAND_TOL) -> Check:
+    """The swing foot's height [m] where a step's last segment ends: |height| <= tol (the step must end
+    with the foot on the ground; a turning point above it is a missed landing, one below it went
+    through the ground, which the clearance check reports too)."""
+    h = float(height)
+    ok = abs(h) <= tol
+    msg = f"swing foot {1e3 * h:.2f} mm from the ground where the step ends" + (
+        "" if ok else f" (expected within {1e3 * tol:g} mm: {'a missed landing' if h > 0 else 'below the ground'})")
+    return Check("landing height", ok, tol - abs(h), "m", f"{msg} at t = {t:.3f} s, theta = {theta:.4f} rad",
+                 t, theta, where)
 
 
 def check_touchdown(velocity: npt.ArrayLike, *, where: str, theta: float, t: float, tol: float = 0.05,

@@ -33,6 +33,7 @@ from semiquad.vhc.constraints import ConstraintSet, linear_constraints, mirror
 from semiquad.vhc.feasibility import (
     Check,
     FeasibilityReport,
+    check_landing_height,
     check_profile,
     check_switch,
     check_touchdown,
@@ -248,9 +249,11 @@ def compute_gait(robot: Robot, gait: Gait, *, samples: int = 201, search: float 
             rep = rep + FeasibilityReport((check_switch(jump, where=where, theta=th0, t=t),))
         last_of_step = i + 1 == len(gait.segments) or gait.segments[i + 1].mirrored != seg.mirrored
         if last_of_step:
-            rep = rep + FeasibilityReport((check_touchdown(prof.swing_foot_velocity[-1], where=where,
-                                                           theta=sw.theta_end, t=t + sw.duration,
-                                                           step=gait.step),))
+            rep = rep + FeasibilityReport((
+                check_touchdown(prof.swing_foot_velocity[-1], where=where, theta=sw.theta_end,
+                                t=t + sw.duration, step=gait.step),
+                check_landing_height(prof.swing_foot[-1, 1], where=where, theta=sw.theta_end, t=t + sw.duration),
+            ))
         res = SegmentResult(seg, cs, "front" if not seg.mirrored else case, sw, prof, t, rep, model)
         results.append(res)
         checks = checks + rep

@@ -1,7 +1,7 @@
 """Research search (docs/mujoco.md, "Session 9"): a gait whose steps survive ideal tracking on mismatched robots.
 
     python scripts/search_robust_gait.py --family zone|thesis|through [--robots 20] [--maxiter 40] [--popsize 6]
-        [--seed 0] [--x X1,X2,...] [--confirm 50] [--walk]
+        [--seed 0] [--xc-min 0.03] [--x X1,X2,...] [--confirm 50] [--walk]
 
 A robot of the robustness study (:func:`semiquad.engine.robustness.draw_samples`, +-10 % masses,
 inertias and COM distances, +-2 % lengths, seed 0) *passes* when, with the gait's constraints held
@@ -25,10 +25,12 @@ Families (a front step, the hind step its mirror run from rest at the touchdown,
 
 Score (minimised): the mean over the robots of a badness (0 passing; 0.2 + 0.8 min(1, excess / 30 mm
 or 30 mrad) for a landing gap or a switch shortfall; 0.5 limits; 0.9 dynamics) plus small terms:
-the nominal gait's feasibility report (compute_gait(...).report.ok), nominal torque over 17 N m,
-step length under 0.04 m, COM inside the feet at the double-support poses by less than 5 mm
-(:func:`semiquad.engine.ideal_study.support_margin`), a knee or hip under 20 mm, the swing foot never
-15 mm up. Differential evolution (scipy, workers=1, seeded), then the best design on --confirm robots.
+nominal torque over 17 N m, COM inside the feet at the double-support poses by less than 5 mm
+(:func:`semiquad.engine.ideal_study.support_margin`), the COM under 30 mm off the stance foot at
+a rest point (a guide: the plants' x_c is ~10 mm off there, :func:`sensitivity`); a structure penalty (3 and more, above any
+design meeting it) when the nominal gait fails its feasibility report (compute_gait(...).report.ok),
+a segment spans < 10 mrad of theta, a step is < 0.04 m, a knee or hip comes under 20 mm, the swing
+foot never rises 15 mm, or (zone) the front step turns before 70 % of its designed span. Differential evolution (scipy, workers=1, seeded), then the best design on --confirm robots.
 ``--x``: evaluate a design only; ``--walk``: does `design_walk` accept it (nominal robot).
 """
 
@@ -49,9 +51,11 @@ from semiquad.engine.ideal_study import double_support_margins
 from semiquad.engine.robustness import draw_samples, perturbed_params
 from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
+from semiquad.model.symmetry import hind_step_robot
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
 from semiquad.vhc.gait import C1_DEFINITION, C2_DEFINITION, Gait, GaitResult, Segment, compute_gait
 from semiquad.vhc.ideal_tracking import ideal_tracking
+from semiquad.vhc.reduced_coefficients import coefficients
 
 GAP_TOL = 3e-3  # [m] landing gap the controller absorbed (MuJoCo, +-0.5 %: <= 3.1 mm walked)
 SHORT_TOL = 2.5e-3  # [rad] switch shortfall it absorbed (up to 2.4 mrad)
@@ -69,6 +73,7 @@ class Verdict:
     badness: float  # 0 when ok, up to 1
     gap: float  # largest landing gap [m] of the steps that got to land
     shortfall: float  # largest switch shortfall [rad] (early turns)
+    reason: str = ""
 
 
 def _groups(nominal: GaitResult) -> list[list]:
@@ -95,15 +100,18 @@ def verdict(plant: Robot, nominal: GaitResult) -> Verdict:
                 jump = float(np.max(np.abs(nxt.q(seg.theta_end) - group[j].constraints.q(seg.theta_end))))
                 worst_short = max(worst_short, seg.shortfall)
                 if seg.shortfall > SHORT_TOL and jump > JUMP_TOL:
-                    return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, seg.shortfall / 0.03), gap, worst_short)
+                    return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, seg.shortfall / 0.03), gap, worst_short,
+                                   f"{seg.label}: turns {1e3 * seg.shortfall:.2f} mrad early, pose jump {1e3 * jump:.1f} mrad")
         if not step.ok:
             if step.kind == "landing":
                 g = step.segments[-1].gap
-                return Verdict(False, "landing", 0.2 + 0.8 * min(1.0, (g - GAP_TOL) / 0.03), gap, worst_short)
+                return Verdict(False, "landing", 0.2 + 0.8 * min(1.0, (g - GAP_TOL) / 0.03), gap, worst_short,
+                               step.reason)
             if step.kind == "switch":
                 s = step.segments[-1].shortfall
-                return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, s / 0.03), gap, worst_short)
-            return Verdict(False, step.kind, 0.5 if step.kind == "limits" else 0.9, gap, worst_short)
+                return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, s / 0.03), gap, worst_short, step.reason)
+            return Verdict(False, step.kind, 0.5 if step.kind == "limits" else 0.9, gap, worst_short,
+                           step.reason)
     return Verdict(True, "ok", 0.0, gap, worst_short)
 
 
@@ -249,16 +257,33 @@ class Evaluation:
     verdicts: list[Verdict] | None = None
 
 
-def _well(robot: Robot, gait: Gait, dth: float) -> float:
-    """A guide for a design whose nominal step does not solve: along the first set, eq. (12) is conservative
-    with the potential M g y_c (beta = alpha' / 2), so a rest-to-rest step from theta0 to the designed end
-    needs the COM height y_c below its start value inside and back at it at the end; the violations [0, 5]."""
+def _alpha_guide(robot: Robot, gait: Gait, dth: float) -> float:
+    """A guide for a design whose nominal step does not solve, in [0, 6]: how near alpha of eq. (12) comes
+    to zero over the first set's designed span (relative to its largest |alpha|), plus how much of
+    W = -int alpha gamma dtheta (~ L^2 / 2, L = alpha dtheta/dt: zero again at a turning point, when
+    beta = alpha' / 2) is left at the span's end, relative to its largest value; and a little for the
+    span (so that the failures' scores do not tie)."""
     seg = gait.segments[0]
-    cs = gait.constraint_set(seg)
     th0 = float(seg.start_theta)  # type: ignore[arg-type]
-    u = np.linspace(0.0, 1.0, 41)
-    d = robot.com(cs.q(th0 + dth * u))[:, 1] - robot.com(cs.q(th0))[1]
-    return float(min(5.0, np.mean(np.maximum(0.0, d[1:-4] + 2e-3)) / 0.01 + abs(d[-1]) / 0.01))
+    th = th0 + dth * np.linspace(0.0, 1.0, 61)
+    a, _, g = coefficients(robot, gait.constraint_set(seg), th).unactuated
+    r = float(np.min(a * np.sign(a[0])) / max(float(np.max(np.abs(a))), 1e-12))
+    W = -np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] * g[1:] + a[:-1] * g[:-1]) * np.diff(th))])
+    left = float(W[-1] / max(float(np.max(np.abs(W))), 1e-12))
+    return float(min(5.0, max(0.0, 0.2 - r) / 0.1) + min(1.0, abs(left)) + 0.01 * abs(dth))
+
+
+def _rest_xc(nominal: GaitResult) -> list[float]:
+    """x_c [m] from the stance foot where a segment starts or ends at rest."""
+    out = []
+    for s in nominal.segments:
+        q = s.profile.q
+        xc = s.robot.com(q[[0, -1]])[:, 0] - s.robot.joint_positions(q[[0, -1]])[:, 0, 0]
+        if abs(s.swing.dtheta0) < 1e-9:
+            out.append(float(xc[0]))
+        if abs(s.swing.dtheta[-1]) < 1e-6:
+            out.append(float(xc[1]))
+    return out
 
 
 def lowest_joint(nominal: GaitResult) -> float:
@@ -266,7 +291,8 @@ def lowest_joint(nominal: GaitResult) -> float:
     return min(float(np.min(s.robot.joint_positions(s.profile.q)[:, 1:-1, 1])) for s in nominal.segments)
 
 
-def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robot]) -> Evaluation:
+def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robot], xc_min: float = 0.0
+             ) -> Evaluation:
     """The score of design x (module docstring); never raises."""
     gait = None
     try:
@@ -276,18 +302,26 @@ def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
                 return Evaluation(BIG + 2, 0.0, Counter(), {"build": 1.0})
             nominal = compute_gait(robot, gait, samples=101)
     except SemiQuadError as e:
-        well = _well(robot, gait, x[4]) if family is FAMILIES["zone"] and gait is not None else 5.0
+        well = _alpha_guide(robot, gait, x[4]) if family is FAMILIES["zone"] and gait is not None else 5.0
         return Evaluation(BIG / 2 + well, 0.0, Counter(), {"compute_gait": 1.0, str(e)[:60]: 0.0})
     tau = max(float(np.max(np.abs(s.profile.tau))) for s in nominal.segments)
     lift = max(float(np.max(s.profile.swing_foot[:, 1])) for s in nominal.segments)
     margin = min(double_support_margins(robot, nominal))
+    steps = min(float(s) for s in nominal.step_lengths)
+    reach = 1.0
+    if family is FAMILIES["zone"]:  # the front step must run its designed span: end at u >= 0.7
+        reach = (nominal.segments[0].swing.theta_end - x[0]) / x[4]
+    span = min(abs(s.swing.theta_end - s.swing.theta0) for s in nominal.segments)
+    rests = _rest_xc(nominal)
+    hard = 10.0 * max(0.0, 0.7 - reach) + 10.0 * sum(max(0.0, xc_min - abs(v)) for v in rests) + 10.0 * max(0.0, 0.01 - span) + 0.1 * len(nominal.report.failures) + 10.0 * max(0.0, 0.04 - steps) + 10.0 * max(0.0, 0.015 - lift) + 10.0 * max(0.0, 0.02 - lowest_joint(nominal))
     terms = {
-        "nominal report": 0.0 if nominal.report.ok else 0.3 + 0.02 * len(nominal.report.failures),
+        # the nominal report ok, every segment >= 10 mrad, step >= 0.04 m, lift >= 15 mm, knees/hips >= 20 mm
+        "structure": 0.0 if hard <= 0 else 3.0 + hard,
         "torque": 0.05 * max(0.0, tau - TAU_SOFT),
-        "step length": 10.0 * max(0.0, 0.04 - min(abs(s) for s in nominal.step_lengths)),
-        "support margin": 20.0 * max(0.0, 0.005 - margin),
-        "joint height": 10.0 * max(0.0, 0.02 - lowest_joint(nominal)),
-        "lift": 10.0 * max(0.0, 0.015 - lift),
+        "support margin": 5.0 * max(0.0, 0.005 - margin),
+        # a guide: the COM at least 30 mm off the stance foot at every rest point (the plants' own x_c
+        # there is ~10 mm (std) off the design's, `sensitivity`)
+        "x_c at rests": 0.2 * float(np.mean([max(0.0, 0.03 - abs(v)) / 0.03 for v in rests])),
     }
     vs = []
     for p in robots:
@@ -315,12 +349,38 @@ def describe(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
               f"support margins {np.round(1e3 * np.array(double_support_margins(robot, n)), 1).tolist()} mm, "
               f"lowest knee/hip {1e3 * lowest_joint(n):.1f} mm")
         for s in n.segments:
+            xs, lever, spread = sensitivity(s, robots)
             print(f"    {s.label}: theta {s.swing.theta0:.4f} -> {s.swing.theta_end:.4f} rad ({s.swing.end}), "
-                  f"dtheta_end {s.swing.dtheta[-1]:.4f}, foot max {1e3 * np.max(s.profile.swing_foot[:, 1]):.1f} mm")
+                  f"dtheta_end {s.swing.dtheta[-1]:.4f}, foot max {1e3 * np.max(s.profile.swing_foot[:, 1]):.1f} mm; "
+                  f"x_c {1e3 * xs[0]:.1f} -> {1e3 * xs[1]:.1f} mm, lever {lever:.1f} rad/m, plants' x_c at the "
+                  f"end {1e3 * spread:.1f} mm (std) off")
+        why = Counter(f"{v.kind}: {v.reason.split(':')[-1].strip()[:40]}" for v in ev.verdicts if not v.ok)
+        for k, cnt in why.most_common(4):
+            print(f"    {cnt} x {k}")
         print(f"  landing gaps [mm]: median {1e3 * np.nanmedian(gaps):.2f}, max {1e3 * np.nanmax(gaps):.2f}; "
               f"worst shortfall [mrad]: max {1e3 * np.nanmax(shorts):.2f}")
     print("  x = " + ",".join(f"{v:.6f}" for v in x))
     return ev
+
+
+def sensitivity(seg, robots: list[Robot]) -> tuple[tuple[float, float], float, float]:
+    """Why a turning point moves on another robot. Along a set, L = alpha dtheta/dt (angular momentum
+    about the stance foot) and dL/dt = -M g x_c, so a rest-to-rest segment turns where
+    int_theta0^theta_t alpha x_c dtheta = 0; a plant whose x_c is off by a constant d [m] turns
+    d * lever [rad] away, lever = int alpha dtheta / (alpha x_c)(theta_t) [rad/m]. Returns x_c [m] at
+    the segment's start and end (from the stance foot), the lever, and the std over ``robots`` of their
+    x_c in the segment's end pose minus the design robot's [m]."""
+    sw, prof = seg.swing, seg.profile
+    xc = seg.robot.com(prof.q)[:, 0] - seg.robot.joint_positions(prof.q)[:, 0, 0]
+    a = np.asarray(sw.coefficients.alpha, dtype=float).reshape(len(sw.theta), -1)[:, 0]
+    lever = float(abs(np.trapezoid(a, sw.theta) / (a[-1] * xc[-1])))
+    q_end = prof.q[-1]
+    mirrored = seg.segment.mirrored
+    offs = []
+    for r in robots:
+        model = hind_step_robot(r)[0] if mirrored else r
+        offs.append(float(model.com(q_end)[0]) - float(seg.robot.com(q_end)[0]))
+    return (float(xc[0]), float(xc[-1])), lever, float(np.std(offs))
 
 
 def walk_check(robot: Robot, family: Family, x: Sequence[float]) -> str:
@@ -343,7 +403,7 @@ def search(robot: Robot, family: Family, robots: list[Robot], args: argparse.Nam
     best = [math.inf]
 
     def f(x: np.ndarray) -> float:
-        v = evaluate(robot, family, np.clip(x, lo, hi), robots).score
+        v = evaluate(robot, family, np.clip(x, lo, hi), robots, args.xc_min).score
         best[0] = min(best[0], v)
         return v if math.isfinite(v) else BIG * 2
 
@@ -373,6 +433,8 @@ def main() -> None:
     ap.add_argument("--popsize", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--x", type=str, default=None, help="evaluate this comma-separated design only")
+    ap.add_argument("--xc-min", type=float, default=0.0,
+                    help="make |x_c| >= this [m] at every rest point part of the structure (the search only)")
     ap.add_argument("--walk", action="store_true", help="also ask design_walk whether it accepts the design")
     args = ap.parse_args()
     robot = Robot.load()

@@ -1,7 +1,7 @@
 """Research search (docs/mujoco.md, "Session 9"): a gait whose steps survive ideal tracking on mismatched robots.
 
     python scripts/search_robust_gait.py --family zone|thesis|through [--robots 20] [--maxiter 40] [--popsize 6]
-        [--seed 0] [--xc-min 0.03] [--x X1,X2,...] [--confirm 50] [--walk]
+        [--seed 0] [--xc-min 0.03] [--x X1,X2,...] [--confirm 50] [--decompose] [--walk]
 
 A robot of the robustness study (:func:`semiquad.engine.robustness.draw_samples`, +-10 % masses,
 inertias and COM distances, +-2 % lengths, seed 0) *passes* when, with the gait's constraints held
@@ -62,6 +62,7 @@ SHORT_TOL = 2.5e-3  # [rad] switch shortfall it absorbed (up to 2.4 mrad)
 JUMP_TOL = 5e-3  # [rad] pose jump of a switch at an early turn
 TAU_SOFT = 17.0  # [N m] nominal torque above which +10 % masses break 20 N m
 BIG = 10.0
+NAN_SPEED: list[np.ndarray] = []  # designs whose compute_gait met a NaN speed (a bare ValueError)
 
 
 # --- the pass criterion -----------------------------------------------------------------------------
@@ -115,8 +116,15 @@ def verdict(plant: Robot, nominal: GaitResult) -> Verdict:
     return Verdict(True, "ok", 0.0, gap, worst_short)
 
 
-def plants(robot: Robot, n: int, size: float = 0.1) -> list[Robot]:
-    return [Robot(perturbed_params(robot.params, s)) for s in draw_samples(n, size=size)]
+def plants(robot: Robot, n: int, size: float = 0.1, only: str | None = None) -> list[Robot]:
+    """The study's first n robots; ``only`` ('m', 'Iy', 'com' or 'l'): that group of factors alone."""
+    ones = (1.0,) * 5
+    out = []
+    for s in draw_samples(n, size=size):
+        if only is not None:
+            s = s._replace(**{k: getattr(s, k) if k == only else ones for k in ("m", "Iy", "com", "l")})
+        out.append(Robot(perturbed_params(robot.params, s)))
+    return out
 
 
 # --- families ----------------------------------------------------------------------------------------
@@ -294,15 +302,17 @@ def lowest_joint(nominal: GaitResult) -> float:
 def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robot], xc_min: float = 0.0
              ) -> Evaluation:
     """The score of design x (module docstring); never raises."""
-    gait = None
+    with np.errstate(all="ignore"):
+        gait = family.build(x, robot)
+    if gait is None:
+        return Evaluation(BIG + 2, 0.0, Counter(), {"build": 1.0})
     try:
         with np.errstate(all="ignore"):
-            gait = family.build(x, robot)
-            if gait is None:
-                return Evaluation(BIG + 2, 0.0, Counter(), {"build": 1.0})
             nominal = compute_gait(robot, gait, samples=101)
-    except SemiQuadError as e:
-        well = _alpha_guide(robot, gait, x[4]) if family is FAMILIES["zone"] and gait is not None else 5.0
+    except (SemiQuadError, ValueError) as e:  # a bare ValueError: a NaN speed (docs/mujoco.md, Session 9)
+        if not isinstance(e, SemiQuadError):
+            NAN_SPEED.append(np.asarray(x, dtype=float).copy())
+        well = _alpha_guide(robot, gait, x[4]) if family is FAMILIES["zone"] else 5.0
         return Evaluation(BIG / 2 + well, 0.0, Counter(), {"compute_gait": 1.0, str(e)[:60]: 0.0})
     tau = max(float(np.max(np.abs(s.profile.tau))) for s in nominal.segments)
     lift = max(float(np.max(s.profile.swing_foot[:, 1])) for s in nominal.segments)
@@ -435,6 +445,8 @@ def main() -> None:
     ap.add_argument("--x", type=str, default=None, help="evaluate this comma-separated design only")
     ap.add_argument("--xc-min", type=float, default=0.0,
                     help="make |x_c| >= this [m] at every rest point part of the structure (the search only)")
+    ap.add_argument("--decompose", action="store_true",
+                    help="also the pass rate with one group of factors (m, Iy, com, l) perturbed alone")
     ap.add_argument("--walk", action="store_true", help="also ask design_walk whether it accepts the design")
     args = ap.parse_args()
     robot = Robot.load()
@@ -447,6 +459,16 @@ def main() -> None:
         x = search(robot, family, robots, args)
     describe(robot, family, x, robots, f"{args.family} design, search robots")
     describe(robot, family, x, plants(robot, args.confirm), f"{args.family} design, confirmation")
+    if args.decompose:
+        for only in ("m", "Iy", "com", "l"):
+            ev = evaluate(robot, family, x, plants(robot, args.confirm, only=only))
+            sd = [sensitivity(g, plants(robot, args.confirm, only=only))[2] for g in ev.nominal.segments[:1]] \
+                if ev.nominal is not None else [math.nan]
+            print(f"  only {only} perturbed: pass rate {ev.rate:.2f}, kinds {dict(ev.kinds)}, plants' x_c at the "
+                  f"first segment's end {1e3 * sd[0]:.1f} mm (std) off")
+    if NAN_SPEED:
+        print(f"  {len(NAN_SPEED)} designs met a NaN speed in compute_gait; the first: "
+              + ",".join(f"{v:.6f}" for v in NAN_SPEED[0]))
     if args.walk:
         print("  " + walk_check(robot, family, x))
 

@@ -26,12 +26,15 @@ Families (a front step, the hind step its mirror run from rest at the touchdown,
 Score (minimised): the mean over the robots of a badness (0 passing; 0.2 + 0.8 min(1, excess / 30 mm
 or 30 mrad) for a landing gap or a switch shortfall; 0.5 limits; 0.9 dynamics) plus small terms:
 nominal torque over 17 N m, COM inside the feet at the double-support poses by less than 5 mm
-(:func:`semiquad.engine.ideal_study.support_margin`), the COM under 30 mm off the stance foot at
-a rest point (a guide: the plants' x_c is ~10 mm off there, :func:`sensitivity`); a structure penalty (3 and more, above any
-design meeting it) when the nominal gait fails its feasibility report (compute_gait(...).report.ok),
-a segment spans < 10 mrad of theta, a step is < 0.04 m, a knee or hip comes under 20 mm, the swing
-foot never rises 15 mm, or (zone) the front step turns before 70 % of its designed span. Differential evolution (scipy, workers=1, seeded), then the best design on --confirm robots.
-``--x``: evaluate a design only; ``--walk``: does `design_walk` accept it (nominal robot).
+(:func:`semiquad.engine.ideal_study.support_margin`), the COM under 30 mm off the stance foot at a
+rest point (a guide: the plants' x_c is ~10 mm off there, :func:`sensitivity`); a structure
+penalty (3 and more, above any design meeting it) when the nominal gait fails its feasibility report
+(compute_gait(...).report.ok), a segment spans < 10 mrad of theta, a step is < 0.04 m, a knee or hip
+comes under 20 mm, the swing foot never rises 15 mm, (zone) the front step turns before 70 % of its
+designed span, or (--xc-min) |x_c| < xc_min at a rest point. Differential evolution (scipy,
+workers=1, seeded; the family's start design in the population), then the best design on --confirm
+robots. ``--decompose``: the pass rate with only the masses, inertias, COM distances or lengths
+perturbed. ``--x``: evaluate a design only; ``--walk``: does `design_walk` accept it (nominal robot).
 """
 
 from __future__ import annotations
@@ -101,8 +104,8 @@ def verdict(plant: Robot, nominal: GaitResult) -> Verdict:
                 jump = float(np.max(np.abs(nxt.q(seg.theta_end) - group[j].constraints.q(seg.theta_end))))
                 worst_short = max(worst_short, seg.shortfall)
                 if seg.shortfall > SHORT_TOL and jump > JUMP_TOL:
-                    return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, seg.shortfall / 0.03), gap, worst_short,
-                                   f"{seg.label}: turns {1e3 * seg.shortfall:.2f} mrad early, pose jump {1e3 * jump:.1f} mrad")
+                    why = f"{seg.label}: turns {1e3 * seg.shortfall:.2f} mrad early, pose jump {1e3 * jump:.1f} mrad"
+                    return Verdict(False, "switch", 0.2 + 0.8 * min(1.0, seg.shortfall / 0.03), gap, worst_short, why)
         if not step.ok:
             if step.kind == "landing":
                 g = step.segments[-1].gap
@@ -266,11 +269,12 @@ class Evaluation:
 
 
 def _alpha_guide(robot: Robot, gait: Gait, dth: float) -> float:
-    """A guide for a design whose nominal step does not solve, in [0, 6]: how near alpha of eq. (12) comes
+    """A guide for a design whose nominal step does not solve, in [0, 7]: how near alpha of eq. (12) comes
     to zero over the first set's designed span (relative to its largest |alpha|), plus how much of
     W = -int alpha gamma dtheta (~ L^2 / 2, L = alpha dtheta/dt: zero again at a turning point, when
     beta = alpha' / 2) is left at the span's end, relative to its largest value; and a little for the
-    span (so that the failures' scores do not tie)."""
+    span (so that the failures' scores do not tie); plus the fraction of the span's first 70 % where W <= 0
+    (from rest the motion would not go the designed way)."""
     seg = gait.segments[0]
     th0 = float(seg.start_theta)  # type: ignore[arg-type]
     th = th0 + dth * np.linspace(0.0, 1.0, 61)
@@ -278,7 +282,8 @@ def _alpha_guide(robot: Robot, gait: Gait, dth: float) -> float:
     r = float(np.min(a * np.sign(a[0])) / max(float(np.max(np.abs(a))), 1e-12))
     W = -np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] * g[1:] + a[:-1] * g[:-1]) * np.diff(th))])
     left = float(W[-1] / max(float(np.max(np.abs(W))), 1e-12))
-    return float(min(5.0, max(0.0, 0.2 - r) / 0.1) + min(1.0, abs(left)) + 0.01 * abs(dth))
+    backward = float(np.mean(W[1:43] <= 0))  # from rest it does not move the designed way (u <= 0.7)
+    return float(min(5.0, max(0.0, 0.2 - r) / 0.1) + min(1.0, abs(left)) + backward + 0.01 * abs(dth))
 
 
 def _rest_xc(nominal: GaitResult) -> list[float]:
@@ -323,7 +328,9 @@ def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
         reach = (nominal.segments[0].swing.theta_end - x[0]) / x[4]
     span = min(abs(s.swing.theta_end - s.swing.theta0) for s in nominal.segments)
     rests = _rest_xc(nominal)
-    hard = 10.0 * max(0.0, 0.7 - reach) + 10.0 * sum(max(0.0, xc_min - abs(v)) for v in rests) + 10.0 * max(0.0, 0.01 - span) + 0.1 * len(nominal.report.failures) + 10.0 * max(0.0, 0.04 - steps) + 10.0 * max(0.0, 0.015 - lift) + 10.0 * max(0.0, 0.02 - lowest_joint(nominal))
+    hard = 10.0 * (max(0.0, 0.7 - reach) + sum(max(0.0, xc_min - abs(v)) for v in rests) + max(0.0, 0.01 - span)
+                   + max(0.0, 0.04 - steps) + max(0.0, 0.015 - lift) + max(0.0, 0.02 - lowest_joint(nominal)))
+    hard += 0.1 * len(nominal.report.failures)
     terms = {
         # the nominal report ok, every segment >= 10 mrad, step >= 0.04 m, lift >= 15 mm, knees/hips >= 20 mm
         "structure": 0.0 if hard <= 0 else 3.0 + hard,

@@ -30,11 +30,13 @@ nominal torque over 17 N m, COM inside the feet at the double-support poses by l
 rest point (a guide: the plants' x_c is ~10 mm off there, :func:`sensitivity`); a structure
 penalty (3 and more, above any design meeting it) when the nominal gait fails its feasibility report
 (compute_gait(...).report.ok), a segment spans < 10 mrad of theta, a step is < 0.04 m, a knee or hip
-comes under 20 mm, the swing foot never rises 15 mm, (zone) the front step turns before 70 % of its
-designed span, or (--xc-min) |x_c| < xc_min at a rest point. Differential evolution (scipy,
-workers=1, seeded; the family's start design in the population), then the best design on --confirm
-robots. ``--decompose``: the pass rate with only the masses, inertias, COM distances or lengths
-perturbed. ``--x``: evaluate a design only; ``--walk``: does `design_walk` accept it (nominal robot).
+comes under 20 mm, the swing foot never rises 15 mm, the design robot fails its own gait by the
+criterion above (compute_gait's report does not check that a 'touchdown' segment lands), (zone)
+the front step turns before 70 % of its designed span, or (--xc-min) |x_c| < xc_min at a rest
+point. Differential evolution (scipy, workers=1, seeded; the family's start design in the
+population), then the best design on --confirm robots. ``--decompose``: the pass rate with only the
+masses, inertias, COM distances or lengths perturbed. ``--x``: evaluate a design only; ``--walk``:
+does `design_walk` accept it (nominal robot).
 """
 
 from __future__ import annotations
@@ -331,6 +333,8 @@ def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
     hard = 10.0 * (max(0.0, 0.7 - reach) + sum(max(0.0, xc_min - abs(v)) for v in rests) + max(0.0, 0.01 - span)
                    + max(0.0, 0.04 - steps) + max(0.0, 0.015 - lift) + max(0.0, 0.02 - lowest_joint(nominal)))
     hard += 0.1 * len(nominal.report.failures)
+    own = verdict(robot, nominal)  # the report does not check that a step's last segment lands (Session 9)
+    hard += 0.0 if own.ok else 1.0 + own.badness
     terms = {
         # the nominal report ok, every segment >= 10 mrad, step >= 0.04 m, lift >= 15 mm, knees/hips >= 20 mm
         "structure": 0.0 if hard <= 0 else 3.0 + hard,

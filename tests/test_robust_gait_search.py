@@ -1,0 +1,49 @@
+"""The README's session 9 research numbers (scripts/search_robust_gait.py): the gait families under
+perfect tracking on the +-10 % robots, with the walk's measured tolerances (a 3 mm landing gap, a
+2.5 mrad switch shortfall)."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from _support import ROOT
+from semiquad.model.robot import Robot
+from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
+
+sys.path.insert(0, str(ROOT / "scripts"))
+srg = pytest.importorskip("search_robust_gait")
+
+ZONE_X = [3.002837, 0.792165, 2.229700, 0.416805, -0.298923, 0.390439, 2.795078, 0.063087, -0.053615, 0.018947,
+          0.001939, 0.015697, 6.463873]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.load()
+
+
+def _passed(nominal, plants) -> int:
+    return sum(srg.verdict(p, nominal).ok for p in plants)
+
+
+def test_the_best_zone_design_passes_3_of_50_and_the_thesis_gait_none(robot):
+    plants = srg.plants(robot, 50)
+    zone = compute_gait(robot, srg.zone_gait(ZONE_X, robot))
+    assert zone.report.ok, zone.report.text()
+    assert _passed(zone, plants) == 3
+    assert _passed(compute_gait(robot, thesis_balanced_gait()), plants) == 0
+
+
+def test_the_centre_of_mass_decides_inertias_alone_leave_43_of_50(robot):
+    """Only the inertias perturbed (the COM stays where it was): the thesis gait passes 43 of 50 (7 break
+    the torque limit); only the masses, none. The plants' COM in the thesis gait's start pose lies
+    9-11 mm (std over the 50) off the design's."""
+    thesis = compute_gait(robot, thesis_balanced_gait())
+    assert _passed(thesis, srg.plants(robot, 50, only="Iy")) == 43
+    assert _passed(thesis, srg.plants(robot, 50, only="m")) == 0
+    q0 = thesis.segments[0].profile.q[0]
+    x = np.array([p.com(q0)[0] for p in srg.plants(robot, 50)])
+    assert 9e-3 < float(np.std(x)) < 11e-3

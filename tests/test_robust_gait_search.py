@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from _support import ROOT
+
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
 

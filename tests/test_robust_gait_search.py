@@ -34,6 +34,9 @@ def test_the_best_zone_design_passes_3_of_50_and_the_thesis_gait_none(robot):
     zone = compute_gait(robot, srg.zone_gait(ZONE_X, robot))
     assert zone.report.ok, zone.report.text()
     assert _passed(zone, plants) == 3
+    # where the closed form stops on a plant (alpha vanishes), the verdict carries its diagnosis
+    reasons = [srg.verdict(p, zone).reason for p in plants]
+    assert any(": from theta = " in r and "alpha(theta) vanishes at theta = " in r for r in reasons)
     assert _passed(compute_gait(robot, thesis_balanced_gait()), plants) == 0
 
 

@@ -49,9 +49,10 @@ class IdealSegment:
 
     ``end``: 'switch' (reached the designed surface), 'touchdown', 'turning' (turned first), 'away'
     (from rest the plant accelerates away from the designed end), 'range' (no turn within the
-    search) or 'singular' (alpha vanished). ``shortfall`` [rad] >= 0: how far
-    before the designed end the motion turned (0 when it got there); ``gap`` [m]: the swing foot's
-    height where a step's last segment ended (0 at a touchdown, nan for other segments)."""
+    search) or 'singular' (the closed form stopped: alpha vanishes, or the motion is not resolved;
+    ``detail`` says which). ``shortfall`` [rad] >= 0: how far before the designed end the motion
+    turned (0 when it got there); ``gap`` [m]: the swing foot's height where a step's last segment
+    ended (0 at a touchdown, nan for other segments)."""
 
     label: str
     theta0: float
@@ -64,6 +65,7 @@ class IdealSegment:
     gap: float
     report: FeasibilityReport = field(repr=False)
     profile: MotionProfile | None = field(default=None, repr=False)
+    detail: str = ""  # for 'singular': the closed form's diagnosis (alpha vanishes, or an unresolved motion)
 
 
 @dataclass(frozen=True)
@@ -71,8 +73,7 @@ class IdealStep:
     """A step (the segments on one stance) on the plant. ``kind`` says how it ended: 'ok', 'switch'
     (turned before a switching surface), 'landing' (turned with the swing foot up), 'limits' (a check
     of the profile failed) or 'dynamics' (alpha vanished, no turn within the search, or from rest the
-    plant moves away from the designed end); ``reason``
-    says where and by how much ('' when ok)."""
+    plant moves away from the designed end); ``reason`` says where and by how much ('' when ok)."""
 
     segments: tuple[IdealSegment, ...]
     kind: str
@@ -154,9 +155,9 @@ def _segment(model: Robot, nom: SegmentResult, theta: float, dtheta: float, *, f
     direction = 1.0 if goal > nom.swing.theta0 else -1.0
     empty = FeasibilityReport(())
 
-    def stopped(end: str, th: float, report: FeasibilityReport = empty) -> IdealSegment:
+    def stopped(end: str, th: float, detail: str = "") -> IdealSegment:
         return IdealSegment(label, theta, dtheta, th, 0.0, goal, end, max(0.0, (goal - th) * direction),
-                            np.nan, report)
+                            np.nan, empty, detail=detail)
 
     th, dth = theta, dtheta
     try:
@@ -169,8 +170,8 @@ def _segment(model: Robot, nom: SegmentResult, theta: float, dtheta: float, *, f
             return stopped("away", th)  # from rest the plant moves away from the designed end
         sw = half_swing(model, cs, th, dth, search=search, samples=samples,
                         theta_switch=None if last else goal, stop_at_touchdown=last)
-    except ReducedDynamicsError:
-        return stopped("singular", th)
+    except ReducedDynamicsError as e:
+        return stopped("singular", th, str(e))
     prof = profile(model, cs, sw, name=label)
     rep = check_profile(prof, model.params.limits, mu=mu, where=f"{label} on the plant")
     end = sw.end
@@ -192,7 +193,7 @@ def _reason(seg: IdealSegment, last: bool) -> tuple[str, str]:
     if not seg.report.ok:
         return "limits", f"{seg.label}: {seg.report.failures[0].message}"
     if seg.end == "singular":
-        return "dynamics", f"{seg.label}: alpha vanishes on the way from theta = {seg.theta0:.4f} rad"
+        return "dynamics", f"{seg.label}: from theta = {seg.theta0:.4f} rad: {seg.detail}"
     if seg.end == "away":
         return "dynamics", (f"{seg.label}: from rest at theta = {seg.theta_end:.4f} rad the plant moves away from "
                             f"its designed end {seg.designed_end:.4f} rad")

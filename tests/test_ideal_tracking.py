@@ -170,3 +170,20 @@ def test_a_set_whose_start_the_plant_leaves_backwards_is_reported_as_such(semiqu
     seg = res.steps[0].segments[0]
     assert res.kind == "dynamics" and seg.end == "away" and seg.shortfall == pytest.approx(0.015006, abs=1e-5)
     assert res.reason.startswith("C1: from rest at theta = 2.8950 rad the plant moves away from its designed end")
+
+
+def test_the_mujoco_studys_ideal_row_never_takes_a_row_down(semiquad_robot, nominal, monkeypatch):
+    """`robustness.ideal_row`: the study's verdict for a robot, and a failure of the diagnostic itself
+    reported in the row ('error') instead of raised."""
+    from semiquad.engine import robustness as rb
+
+    row = rb.ideal_row(_plant(semiquad_robot, 2, 0.005), nominal)
+    alone = ideal_tracking_study(3, size=0.005, robot=semiquad_robot, nominal=nominal)["rows"][2]
+    assert row["kind"] == alone["kind"] == "landing" and row["landing_gaps_m"] == alone["landing_gaps_m"]
+
+    def broken(plant, nominal):
+        raise ValueError("a NaN speed")
+
+    monkeypatch.setattr(rb, "ideal_tracking", broken)
+    row = rb.ideal_row(semiquad_robot, nominal)
+    assert row["kind"] == "error" and row["reason"] == "a NaN speed" and row["landing_gaps_m"] == []

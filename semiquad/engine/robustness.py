@@ -16,6 +16,7 @@ Every worker designs the walk itself (:func:`semiquad.walk.design_walk`, ~7 s, o
 from __future__ import annotations
 
 import dataclasses
+import logging
 import threading
 from typing import Any, NamedTuple
 
@@ -24,13 +25,16 @@ import numpy as np
 from semiquad.engine.mujoco_plant import EngineError
 from semiquad.engine.mujoco_walk import walk_mujoco
 from semiquad.engine.records import Push
+from semiquad.errors import SemiQuadError
 from semiquad.model.params import RobotParams, frozen_array
 from semiquad.model.robot import Robot
 from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report
+from semiquad.vhc.gait import GaitResult
 from semiquad.vhc.ideal_tracking import ideal_tracking
 from semiquad.walk.landing import AimDirection
 
+log = logging.getLogger(__name__)
 IDEAL_GAP_ABSORBED = 3e-3  # [m] the largest ideal landing gap the walk absorbed (docs/mujoco.md, "Session 9")
 
 
@@ -111,16 +115,25 @@ def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
         r = walk_mujoco(plan, steps, rate=rate, noise=noise, delay=delay, seed=s.seed, robot_mismatch=params,
                         push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0,
                         observer=observer, estimate=estimate)
-    ideal = ideal_tracking(Robot(params), plan.gait)  # what the gait itself leaves this robot (~4 ms)
     return {
         "sample": s._asdict(), "status": r.status, "reason": r.reason, "steps": len(r.steps),
-        "touchdowns": r.touchdowns,
-        "ideal": {"kind": ideal.kind, "reason": ideal.reason, "worst_shortfall_rad": ideal.worst_shortfall,
-                  "landing_gaps_m": [g for g in (st.segments[-1].gap for st in ideal.steps) if np.isfinite(g)]},
+        "touchdowns": r.touchdowns, "ideal": ideal_row(Robot(params), plan.gait),
         "step_length_error": [st.step_length - st.nominal_step_length for st in r.steps],
         "max_torque": [st.max_torque for st in r.steps], "slip": [st.stance_slip for st in r.steps],
         "sim_time": r.sim_time, "wall_time": r.wall_time,
     }
+
+
+def ideal_row(plant: Robot, nominal: GaitResult) -> dict[str, Any]:
+    """What the gait itself leaves this robot (:func:`semiquad.vhc.ideal_tracking.ideal_tracking`, ~4 ms),
+    JSON-ready; a diagnostic, so a failure of its own is reported in the row ('error'), never raised."""
+    try:
+        res = ideal_tracking(plant, nominal)
+    except (SemiQuadError, ValueError) as e:
+        log.warning("ideal tracking failed on %s: %s", plant.params.source, e)
+        return {"kind": "error", "reason": str(e), "worst_shortfall_rad": float("nan"), "landing_gaps_m": []}
+    return {"kind": res.kind, "reason": res.reason, "worst_shortfall_rad": res.worst_shortfall,
+            "landing_gaps_m": [g for g in (st.segments[-1].gap for st in res.steps) if np.isfinite(g)]}
 
 
 def robustness(

@@ -50,3 +50,21 @@ def test_the_centre_of_mass_decides_inertias_alone_leave_43_of_50(robot):
     q0 = thesis.segments[0].profile.q[0]
     x = np.array([p.com(q0)[0] for p in srg.plants(robot, 50)])
     assert 9e-3 < float(np.std(x)) < 11e-3
+
+
+def test_a_com_correction_lifts_the_small_mismatch_but_not_the_large(robot):
+    """docs/mujoco.md, "a COM correction": 22 of 50 at +-0.5 % (1 as designed; the shift exact on every
+    robot), 3 of 50 at +-10 % (on 18 of them no shift is exact)."""
+    cc = pytest.importorskip("com_corrected_gait")
+    from semiquad.engine.robustness import draw_samples, perturbed_params
+    from semiquad.vhc.ideal_tracking import ideal_tracking
+
+    nominal = compute_gait(robot, thesis_balanced_gait())
+    for size, want, inexact in ((0.005, 22, 0), (0.1, 3, 18)):
+        n = bad = 0
+        for s in draw_samples(50, size=size):
+            plant = Robot(perturbed_params(robot.params, s))
+            gait, res = cc.corrected(nominal, plant, robot, False)
+            bad += res > 1e-9  # else the shift puts the COM and the swing foot where the design had them
+            n += ideal_tracking(plant, gait, landing_tol=3e-3).ok
+        assert (n, bad) == (want, inexact)

@@ -59,10 +59,10 @@ from semiquad.model.robot import Robot
 from semiquad.model.symmetry import hind_step_robot
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
 from semiquad.vhc.gait import C1_DEFINITION, C2_DEFINITION, Gait, GaitResult, Segment, compute_gait
-from semiquad.vhc.ideal_tracking import ideal_tracking
+from semiquad.vhc.ideal_tracking import GAP_ABSORBED, ideal_tracking
 from semiquad.vhc.reduced_coefficients import coefficients
 
-GAP_TOL = 3e-3  # [m] landing gap the controller absorbed (MuJoCo, +-0.5 %: <= 3.1 mm walked)
+GAP_TOL = GAP_ABSORBED  # [m] landing gap the controller absorbed (MuJoCo, +-0.5 %: <= 3.1 mm walked)
 SHORT_TOL = 2.5e-3  # [rad] switch shortfall it absorbed (up to 2.4 mrad)
 JUMP_TOL = 5e-3  # [rad] pose jump of a switch at an early turn
 TAU_SOFT = 17.0  # [N m] nominal torque above which +10 % masses break 20 N m
@@ -82,23 +82,13 @@ class Verdict:
     reason: str = ""
 
 
-def _groups(nominal: GaitResult) -> list[list]:
-    out: list[list] = []
-    for r in nominal.segments:
-        if out and out[-1][-1].segment.mirrored == r.segment.mirrored:
-            out[-1].append(r)
-        else:
-            out.append([r])
-    return out
-
-
 def verdict(plant: Robot, nominal: GaitResult) -> Verdict:
     """Whether ``plant`` passes ``nominal`` under ideal tracking with the controller's tolerances (docstring)."""
     res = ideal_tracking(plant, nominal, jump_tol=math.inf, landing_tol=GAP_TOL)
-    gaps = [s.segments[-1].gap for s in res.steps if np.isfinite(s.segments[-1].gap)]
+    gaps = res.landing_gaps
     gap = max(gaps) if gaps else math.nan
     worst_short = 0.0
-    for step, group in zip(res.steps, _groups(nominal)):
+    for step, group in zip(res.steps, nominal.step_segments):
         for j, seg in enumerate(step.segments):
             last = j + 1 == len(group)
             if not last and seg.end == "switch" and seg.shortfall > 0:

@@ -10,12 +10,14 @@ with a gap up to ~3 mm walked and robots with 4.3 mm or more fell (docs/mujoco.m
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
 
 from semiquad.progress import Cancelled
+from semiquad.vhc import ideal_tracking
 from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
@@ -23,7 +25,7 @@ from studio.host import PanelHost, on_click_run
 if TYPE_CHECKING:
     from viser import uplot
 
-GAP_ABSORBED = 3.0  # [mm] the largest ideal landing gap the MuJoCo walk absorbed (docs/mujoco.md, "Session 9")
+GAP_ABSORBED = 1e3 * ideal_tracking.GAP_ABSORBED  # [mm] the largest ideal landing gap the MuJoCo walk absorbed
 LABELS = ("robot (sorted)", "first step's landing gap [mm]", "second step's [mm]",
           f"{GAP_ABSORBED:g} mm (absorbed in MuJoCo)")
 
@@ -74,10 +76,9 @@ class IdealPanel:
     """The check's handles and logic (module docstring); built inside the Walk tab."""
 
     def __init__(self, studio: PanelHost, gui: viser.GuiApi):
-        from semiquad.engine.ideal_study import ideal_tracking_study
-
         self.studio = studio
-        self.study = ideal_tracking_study  # tests may swap in a stand-in
+        self.study: Callable[..., dict[str, Any]] | None = None  # the library's study, imported on first use
+        # (tests may swap in a stand-in)
         self.report: dict[str, Any] | None = None
         gui.add_markdown("**Mismatched robots, constraints held exactly.** Does the gait itself survive model "
                          "error? Each step on robots whose masses, inertias and COMs differ by up to the spread "
@@ -105,6 +106,10 @@ class IdealPanel:
         n, size = int(self.robots.value), 0.01 * float(self.spread.value)
 
         def job(progress, cancel):
+            if self.study is None:
+                from semiquad.engine.ideal_study import ideal_tracking_study
+
+                self.study = ideal_tracking_study
             try:
                 return self.study(n, size=size, robot=robot, nominal=nominal, progress=progress, cancel=cancel)
             except Cancelled:

@@ -43,12 +43,10 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
                 print(robustness_figure(reports, Path(args.outdir) / f"robustness.{suffix}"))
         if args.ideal:
             from semiquad.figures.ideal_figure import ideal_tracking_figure
-            from semiquad.model.robot import Robot
             from semiquad.vhc.gait import compute_gait
-            from semiquad.vhc.gaitfile import load_gait, resolve_robot_path
+            from semiquad.vhc.gaitfile import load_gait_and_robot
 
-            doc = load_gait(args.gait)
-            robot = Robot.load(args.robot if args.robot is not None else resolve_robot_path(doc, args.gait))
+            doc, robot = load_gait_and_robot(args.gait, args.robot)
             nominal = compute_gait(robot, doc.gait)
             for suffix in ("png", "svg"):
                 print(ideal_tracking_figure(robot, nominal, Path(args.outdir) / f"ideal_tracking.{suffix}"))

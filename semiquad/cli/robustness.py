@@ -17,12 +17,10 @@ from semiquad.cli.mujoco_options import add_controller_options, landing
 
 def _ideal(args) -> int:
     from semiquad.engine.ideal_study import ideal_tracking_study
-    from semiquad.model.robot import Robot
     from semiquad.vhc.gait import compute_gait
-    from semiquad.vhc.gaitfile import load_gait, resolve_robot_path
+    from semiquad.vhc.gaitfile import load_gait_and_robot
 
-    doc = load_gait(args.gait)
-    robot = Robot.load(args.robot if args.robot is not None else resolve_robot_path(doc, args.gait))
+    doc, robot = load_gait_and_robot(args.gait, args.robot)
     rep = ideal_tracking_study(args.samples, size=args.size, seed=args.seed, robot=robot,
                                nominal=compute_gait(robot, doc.gait))
     mm = lambda d: f"min {1e3 * d['min']:.2f}, median {1e3 * d['median']:.2f}, max {1e3 * d['max']:.2f}"  # noqa: E731

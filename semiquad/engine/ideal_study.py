@@ -31,13 +31,9 @@ def double_support_margins(plant: Robot, nominal: GaitResult) -> list[float]:
     pose (in order) [m]: how far its centre of mass lies inside the feet, negative outside."""
     hind, _ = hind_step_robot(plant)
     out = []
-    segs = nominal.segments
-    for i, r in enumerate(segs):
-        model = hind if r.segment.mirrored else plant
-        if i == 0 or segs[i - 1].segment.mirrored != r.segment.mirrored:
-            out.append(com_margin(model, r.profile.q[0]))
-        if i + 1 == len(segs) or segs[i + 1].segment.mirrored != r.segment.mirrored:
-            out.append(com_margin(model, r.profile.q[-1]))
+    for step in nominal.step_segments:
+        model = hind if step[0].segment.mirrored else plant
+        out += [com_margin(model, step[0].profile.q[0]), com_margin(model, step[-1].profile.q[-1])]
     return out
 
 
@@ -74,11 +70,10 @@ def ideal_tracking_study(
         check_cancel(cancel)
         plant = Robot(perturbed_params(robot.params, s))
         res = ideal_tracking(plant, nominal, jump_tol=jump_tol, landing_tol=landing_tol)
-        gaps = [g for g in (st.segments[-1].gap for st in res.steps) if np.isfinite(g)]  # steps that got to land
         margins = double_support_margins(plant, nominal)
         rows.append({
             "seed": s.seed, "ok": res.ok, "kind": res.kind, "reason": res.reason,
-            "worst_shortfall_rad": res.worst_shortfall, "landing_gaps_m": gaps,
+            "worst_shortfall_rad": res.worst_shortfall, "landing_gaps_m": res.landing_gaps,
             "support_margins_m": margins, "can_stand": bool(min(margins) > 0),
         })
         report(progress, (i + 1) / n, f"robot {i + 1} of {n}: {res.kind}")

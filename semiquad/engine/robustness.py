@@ -31,11 +31,10 @@ from semiquad.model.robot import Robot
 from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report
 from semiquad.vhc.gait import GaitResult
-from semiquad.vhc.ideal_tracking import ideal_tracking
+from semiquad.vhc.ideal_tracking import GAP_ABSORBED, ideal_tracking
 from semiquad.walk.landing import AimDirection
 
 log = logging.getLogger(__name__)
-IDEAL_GAP_ABSORBED = 3e-3  # [m] the largest ideal landing gap the walk absorbed (docs/mujoco.md, "Session 9")
 
 
 class Sample(NamedTuple):
@@ -133,7 +132,7 @@ def ideal_row(plant: Robot, nominal: GaitResult) -> dict[str, Any]:
         log.warning("ideal tracking failed on %s: %s", plant.params.source, e)
         return {"kind": "error", "reason": str(e), "worst_shortfall_rad": float("nan"), "landing_gaps_m": []}
     return {"kind": res.kind, "reason": res.reason, "worst_shortfall_rad": res.worst_shortfall,
-            "landing_gaps_m": [g for g in (st.segments[-1].gap for st in res.steps) if np.isfinite(g)]}
+            "landing_gaps_m": res.landing_gaps}
 
 
 def robustness(
@@ -192,7 +191,10 @@ def summarize(
     rows: list[dict[str, Any]], *, steps: int, settings: dict[str, Any], complete: bool = True
 ) -> dict[str, Any]:
     """Success rate, error and torque statistics and the worst cases of finished rows."""
-    ok = [r for r in rows if r["status"] == "ok" and r["steps"] >= steps]
+    def walked(r: dict[str, Any]) -> bool:
+        return r["status"] == "ok" and r["steps"] >= steps
+
+    ok = [r for r in rows if walked(r)]
     errs = np.abs(np.concatenate([r["step_length_error"] for r in rows] + [np.zeros(0)]))
     tq = np.concatenate([r["max_torque"] for r in rows] + [np.zeros(0)])
     worst = sorted(rows, key=lambda r: (r["steps"], -max(np.abs(r["step_length_error"]), default=0.0)))[:5]
@@ -201,13 +203,13 @@ def summarize(
     for r in rows:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
     predicted = [r for r in rows if "ideal" in r and r["ideal"]["landing_gaps_m"]
-                 and r["ideal"]["landing_gaps_m"][0] <= IDEAL_GAP_ABSORBED]
+                 and r["ideal"]["landing_gaps_m"][0] <= GAP_ABSORBED]
+    predicted_walked = sum(walked(r) for r in predicted)
     return {
         "settings": settings, "complete": complete, "samples": len(rows),
         "ideal_first_landing_within": {  # robots whose first landing under perfect tracking turns within 3 mm
-            "gap_m": IDEAL_GAP_ABSORBED, "robots": len(predicted),
-            "of_them_walked": sum(r["status"] == "ok" and r["steps"] >= steps for r in predicted),
-            "others_walked": len(ok) - sum(r["status"] == "ok" and r["steps"] >= steps for r in predicted),
+            "gap_m": GAP_ABSORBED, "robots": len(predicted), "of_them_walked": predicted_walked,
+            "others_walked": len(ok) - predicted_walked,
         },
         "success_rate": len(ok) / len(rows) if rows else float("nan"), "statuses": statuses,
         "first_touchdown_rate": sum(r["touchdowns"] >= 1 for r in rows) / len(rows) if rows else float("nan"),

@@ -19,9 +19,9 @@ from semiquad.engine.ideal_study import ideal_tracking_study
 from semiquad.figures.robustness_figure import FigureError
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import GaitResult
+from semiquad.vhc.ideal_tracking import GAP_ABSORBED as ABSORBED  # [m]
 
 SIZES = (0.0025, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
-ABSORBED = 3e-3  # [m]
 
 
 def ideal_curves(robot: Robot, nominal: GaitResult, sizes: Sequence[float] = SIZES, n: int = 50,

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from semiquad.model.robot import Robot
 from semiquad.vhc import reduced as rd
 from semiquad.vhc.gait import GaitResult, SegmentResult, compute_gait
-from semiquad.vhc.gaitfile import load_gait, resolve_robot_path
+from semiquad.vhc.gaitfile import load_gait_and_robot
 from semiquad.vhc.portrait import orbit_family
 
 log = logging.getLogger(__name__)
@@ -132,9 +131,7 @@ def render_figures(outdir: str | Path, gait_path: str | Path | None = None,
     """Render Figures 7, 8, 9 (and 13-15 when the controller is available) into ``outdir``."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    doc = load_gait(gait_path)
-    rp = robot_path if robot_path is not None else resolve_robot_path(doc, gait_path)
-    robot = Robot.load(rp)
+    doc, robot = load_gait_and_robot(gait_path, robot_path)
     result = compute_gait(robot, doc.gait)
     paths = figure_set(result, 0, out, "figure7_C1")
     paths += figure_set(result, 1, out, "figure8_C2")

@@ -134,6 +134,11 @@ class GaitResult:
     reconfigurations: tuple[float, ...]  # max |dq| the double support must make between steps [rad]
 
     @property
+    def step_segments(self) -> tuple[tuple[SegmentResult, ...], ...]:
+        """The segments grouped by step (each a run of segments on one stance), in order."""
+        return step_groups(self.segments)
+
+    @property
     def period(self) -> float:
         """Total duration of the gait (sum of its segments) [s]."""
         last = self.segments[-1]
@@ -280,22 +285,29 @@ def _shift(p: MotionProfile, t0: float) -> MotionProfile:
     return dataclasses.replace(p, t=p.t + t0)
 
 
+def step_groups(segments) -> tuple[tuple[SegmentResult, ...], ...]:
+    """Consecutive segments on the same stance (``segment.mirrored``) grouped into steps, in order."""
+    out: list[list[SegmentResult]] = []
+    for r in segments:
+        if out and out[-1][-1].segment.mirrored == r.segment.mirrored:
+            out[-1].append(r)
+        else:
+            out.append([r])
+    return tuple(tuple(g) for g in out)
+
+
 def _steps(results):
     """Per step (a run of segments on one stance): the swing foot's forward advance; and between
     steps, the reconfiguration the double support must make: max |q_next - q_touchdown| [rad] with
     the touchdown pose renumbered from the new stance foot (angles wrapped to (-pi, pi])."""
-    steps, reconf = [], []
-    start = 0
-    for i in range(1, len(results) + 1):
-        if i == len(results) or results[i].segment.mirrored != results[start].segment.mirrored:
-            dx = results[i - 1].profile.swing_foot[-1, 0] - results[start].profile.swing_foot[0, 0]
-            steps.append(float(dx))
-            if i < len(results):
-                q_td = reversed_coordinates(results[i - 1].profile.q[-1])
-                diff = np.angle(np.exp(1j * (results[i].profile.q[0] - q_td)))
-                reconf.append(float(np.max(np.abs(diff))))
-            start = i
-    return tuple(steps), tuple(reconf)
+    groups = step_groups(results)
+    steps = tuple(float(g[-1].profile.swing_foot[-1, 0] - g[0].profile.swing_foot[0, 0]) for g in groups)
+    reconf = []
+    for g, nxt in zip(groups, groups[1:]):
+        q_td = reversed_coordinates(g[-1].profile.q[-1])
+        diff = np.angle(np.exp(1j * (nxt[0].profile.q[0] - q_td)))
+        reconf.append(float(np.max(np.abs(diff))))
+    return steps, tuple(reconf)
 
 
 # --- the thesis's gait ----------------------------------------------------------------------------

@@ -49,6 +49,7 @@ from semiquad import inputs
 from semiquad.atomic_write import atomic_write
 from semiquad.errors import SemiQuadError
 from semiquad.model.params import ASSETS, MAX_LINKS
+from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintError, ConstraintSet, linear_constraints
 from semiquad.vhc.gait import STEP_KINDS, Gait, GaitError, Segment
 
@@ -322,6 +323,14 @@ def resolve_robot_path(doc: GaitDocument, gait_path: str | Path | None) -> Path 
             if file_sha256(p) == doc.robot_sha256:
                 return p.resolve()
     return named
+
+
+def load_gait_and_robot(gait_path: str | Path | None = None,
+                        robot_path: str | Path | None = None) -> tuple[GaitDocument, Robot]:
+    """A gait file (``None``: the shipped thesis gait) and its robot: ``robot_path``, else the one the
+    document names (:func:`resolve_robot_path`; the shipped robot when it names none)."""
+    doc = load_gait(gait_path)
+    return doc, Robot.load(robot_path if robot_path is not None else resolve_robot_path(doc, gait_path))
 
 
 def robot_not_found(doc: GaitDocument, path: Path | None) -> str:

@@ -41,6 +41,9 @@ from semiquad.vhc.reduced_coefficients import acceleration
 
 JUMP_TOL = 5e-3  # [rad] the largest pose jump of a switch at a turn (check_switch's tolerance)
 LANDING_TOL = 1e-3  # [m] a turn with the swing foot this close above the ground counts as landing
+# [m] the largest ideal landing gap the shipped MuJoCo walk absorbed (+-0.5 %, observer 50: robots with
+# <= 3.1 mm walked, >= 4.3 mm fell; docs/mujoco.md, "Session 9")
+GAP_ABSORBED = 3e-3
 
 
 @dataclass(frozen=True)
@@ -104,19 +107,14 @@ class IdealTracking:
         return next((s.kind for s in self.steps if not s.ok), "ok")
 
     @property
+    def landing_gaps(self) -> list[float]:
+        """The swing foot's height where each step that got to its last segment ended [m], in order."""
+        return [g for g in (s.segments[-1].gap for s in self.steps) if np.isfinite(g)]
+
+    @property
     def worst_shortfall(self) -> float:
         """The largest shortfall of theta over all segments [rad]."""
         return max(g.shortfall for s in self.steps for g in s.segments)
-
-
-def _steps(nominal: GaitResult) -> list[list[SegmentResult]]:
-    out: list[list[SegmentResult]] = []
-    for r in nominal.segments:
-        if out and out[-1][-1].segment.mirrored == r.segment.mirrored:
-            out[-1].append(r)
-        else:
-            out.append([r])
-    return out
 
 
 def ideal_tracking(plant: Robot, nominal: GaitResult, *, jump_tol: float = JUMP_TOL,
@@ -128,7 +126,7 @@ def ideal_tracking(plant: Robot, nominal: GaitResult, *, jump_tol: float = JUMP_
     ``landing_tol`` [m]: how high above the ground a landing's turn may leave the swing foot."""
     hind, _ = hind_step_robot(plant)
     steps = []
-    for group in _steps(nominal):
+    for group in nominal.step_segments:
         model = hind if group[0].segment.mirrored else plant
         theta, dtheta = float(group[0].swing.theta0), float(group[0].swing.dtheta0)
         segs: list[IdealSegment] = []

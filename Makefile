@@ -1,19 +1,29 @@
 # SemiQuad Studio: `make studio` starts the studio, `make test` runs every test, `make lint` checks the code.
-# Both create the virtual environment (.venv) and install the project on first use.
+# Each creates the virtual environment (.venv) on first use: `make studio` installs the runtime dependencies
+# only, `make test` and `make lint` add the test and lint tools. Every version comes from
+# requirements/constraints.txt, so a fresh machine installs what CI was green with.
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
+PIN := -c requirements/constraints.txt
 STAMP := $(VENV)/.installed-stamp
+DEV_STAMP := $(VENV)/.installed-dev-stamp
 
-.PHONY: setup studio test test-core bench browser-deps lint clean screenshot figures
+.PHONY: setup setup-dev studio test test-core test-all bench browser-deps lint clean screenshot figures
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml requirements/constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet $(PIN) pip
+	$(PY) -m pip install --quiet $(PIN) -e .
 	touch $(STAMP)
 
+$(DEV_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet $(PIN) -e '.[test]'
+	touch $(DEV_STAMP)
+
 setup: $(STAMP)
+
+setup-dev: $(DEV_STAMP)
 
 # Debian's chromium for the real-browser tests (never `playwright install`: it downloads a browser).
 browser-deps:
@@ -25,21 +35,25 @@ browser-deps:
 studio: setup
 	$(VENV)/bin/semiquad-studio $(ARGS)
 
-test: setup browser-deps
-	$(PY) -m pytest
+# The whole suite but the research tests (`-m research`, the robust-gait searches' counts).
+test: setup-dev browser-deps
+	$(PY) -m pytest --durations=15
 
-test-core: setup
-	$(PY) -m pytest -m "not browser"
+test-core: setup-dev
+	$(PY) -m pytest -m "not browser and not research"
+
+test-all: setup-dev browser-deps
+	$(PY) -m pytest -m "" --durations=15
 
 # ruff (pyflakes, pycodestyle, isort, bugbear, pyupgrade) and mypy; configured in pyproject.toml.
-lint: setup
+lint: setup-dev
 	$(VENV)/bin/ruff check semiquad studio tests benchmarks scripts
 	$(VENV)/bin/mypy semiquad studio
 
-bench: setup
+bench: setup-dev
 	$(PY) -m benchmarks
 
-figures: setup
+figures: setup-dev
 	$(VENV)/bin/semiquad figures figures-out
 
 clean:

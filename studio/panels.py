@@ -192,7 +192,7 @@ def _add_slider(gui: viser.GuiApi, key: str, value: float, on_edit: EditCallback
     return h
 
 
-def _forward_edits(handle: viser.GuiDropdownHandle[str], key: str, on_edit: EditCallback) -> None:
+def _forward_edits(handle: viser.GuiDropdownHandle[Any], key: str, on_edit: EditCallback) -> None:
     """Every change of ``handle`` becomes ``on_edit(key, value)``."""
 
     def changed(_event: object) -> None:

@@ -166,10 +166,10 @@ def inertial(el: ET.Element, T: tuple[NDArray[np.float64], NDArray[np.float64]],
 
 
 def merge(parts) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
-    m = sum(p[0] for p in parts)
+    m = float(sum(p[0] for p in parts))
     if m <= 0:
         return 0.0, np.zeros(3), np.zeros((3, 3))
-    c = sum(p[0] * p[1] for p in parts) / m
+    c = np.asarray(sum(p[0] * p[1] for p in parts), dtype=float) / m
     I = np.zeros((3, 3))
     for mi, ci, Ii in parts:
         d = ci - c

@@ -133,7 +133,7 @@ def run() -> list[dict]:
         warm: dict = {}  # the double-support plans of the untimed step warm-start the timed ones
         res = simulate_walk(plan, 1, warm_starts=warm)
     if res.status != "ok":
-        raise RuntimeError(f"the benchmark's step failed: {res.status}")
+        raise RuntimeError(f"the benchmark's step failed: {res.summary}")
     sim_time = float(res.t[-1] - res.t[0])
     seg = plan.gait.segments[0]
     mj_loop = _mujoco_loop(plan.robot, seg.profile.q[0], seg.profile.dq[0], round(sim_time / 1e-3))

@@ -44,17 +44,17 @@ def steps_markdown(res: walk.WalkResult) -> str:
             f"| {100 * r['step_length']:.2f} ({100 * r['nominal_step_length']:.2f}) | {1e3 * r['touchdown_speed']:.1f} "
             f"| {1e3 * r['energy_loss']:.3f} | {1e3 * r['liftoff_error']:.2f} | {r['max_torque']:.1f} |"
             for r in res.table()]
-    return f"**{len(res.steps)} step(s)**, status: {res.status}\n\n{head}\n" + "\n".join(rows)
+    return f"**{len(res.steps)} step(s)**, status: {res.summary}\n\n{head}\n" + "\n".join(rows)
 
 
 def mujoco_steps_markdown(res: Any) -> str:
-    """A MuJoCo walk's per-step numbers (:class:`semiquad.engine.records.MujocoWalkResult`) as markdown."""
+    """A MuJoCo walk's per-step numbers (:class:`semiquad.walk.WalkResult`) as markdown."""
     head = ("| step | stance | single support [s] | step length [cm] (nominal) | slip [mm] | max abs Fx/Fy "
             "| max torque [N m] | impact speed [mm/s] | lead-in [s] | missed landings |\n"
             "|---|---|---|---|---|---|---|---|---|---|")
     rows = [f"| {r.index + 1} | {r.stance} | {r.t_touchdown - r.t_start:.3f} "
             f"| {100 * r.step_length:.2f} ({100 * r.nominal_step_length:.2f}) | {1e3 * r.stance_slip:.2f} "
-            f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.impact_speed:.1f} | {r.lead_in:.3f} "
+            f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.touchdown_speed:.1f} | {r.lead_in:.3f} "
             f"| {r.missed_landings}{' (reached down)' if r.reached else ''} |" for r in res.steps]
     return (f"**{len(res.steps)} step(s) in MuJoCo**, status: {res.status} ({res.reason}); "
             f"{res.real_time_factor:.2g}x real time\n\n{head}\n" + "\n".join(rows))
@@ -101,7 +101,7 @@ class WalkPanel:
         self.track: WalkTrack | None = None
         self._plan: tuple[Any, walk.WalkPlan] | None = None  # (design, plan)
         self.simulate = walk.simulate_walk  # tests may swap in a smaller simulation
-        self.mujoco_result: Any = None  # the last MuJoCo walk (semiquad.engine.records.MujocoWalkResult)
+        self.mujoco_result: Any = None  # the last MuJoCo walk (semiquad.walk.WalkResult)
         self.simulate_mujoco: Callable[..., Any] | None = None  # semiquad.engine.walk_mujoco, imported on first use
         self.design = walk.design_walk
         gui = studio.server.gui
@@ -212,7 +212,7 @@ class WalkPanel:
             res, plan = out
             if len(res.t) < 2:
                 raise walk.WalkError(f"the walk produced no motion ({res.status})")
-            if not isinstance(res, walk.WalkResult):  # a MuJoCo walk
+            if res.plant == "mujoco":
                 self._show_mujoco(res, plan)
             else:
                 self._show_model(res, plan)
@@ -226,7 +226,7 @@ class WalkPanel:
         if res.status != "ok" and plan.hybrid is not None:
             hint = " To compare, walk the same start with the per-segment controller."
         self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
-                             f"({res.status}); play it in the Play tab, Show: walk.{hint}\n\n"
+                             f"({res.summary}); play it in the Play tab, Show: walk.{hint}\n\n"
                              f"{controller_summary(plan)}")
         self.table.content = steps_markdown(res)
         pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(

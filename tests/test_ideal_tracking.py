@@ -146,7 +146,7 @@ def test_the_ideal_landing_gap_predicts_the_mujoco_walk(semiquad_robot, nominal,
         assert (gap < 1e-3) if lands else (gap > 0.01)
         res = walk_mujoco(plan, 1, robot_mismatch=perturbed_params(plan.robot.params, samples[seed]), observer=50.0,
                           record_dt=1.0)
-        assert (res.touchdowns >= 1 and res.status == "ok") == lands, (seed, res.status, res.reason)
+        assert (len(res.touchdowns) >= 1 and res.status == "ok") == lands, (seed, res.status, res.reason)
 
 
 def test_the_readmes_ideal_figure_numbers(semiquad_robot, nominal):

@@ -60,7 +60,7 @@ def test_single_support_phases_come_from_the_contacts(plan):
     from the measured swing-foot force, at the own model's times (2.395 s touchdown) and step length."""
     res = walk_mujoco(plan, 1, record_dt=1e-3)
     own = simulate_walk(plan, 1).steps[0]
-    assert res.touchdowns == 1
+    assert len(res.touchdowns) == 1
     ss = res.phase != "DS"
     t_td = res.t[np.flatnonzero(~ss)[0]]
     assert t_td == pytest.approx(own.t_touchdown, abs=0.05)  # the MuJoCo start lifts the foot 0.5 mm
@@ -77,7 +77,7 @@ def test_status_values(plan, semiquad_robot, monkeypatch):
     import semiquad.engine.mujoco_walk as mw
 
     pushed = walk_mujoco(plan, 1, push=Push(0.3, -8.0))
-    assert pushed.status in ("fell", "slipped") and "step 0" in pushed.reason
+    assert pushed.status in ("fell", "slipped") and pushed.where.step == 0 and pushed.reason
     assert pushed.steps == ()
     plant = mw.MujocoPlant
     monkeypatch.setattr(mw, "MujocoPlant", lambda params, **k: plant(params, **{**k, "mu": 0.02}))
@@ -145,7 +145,8 @@ def test_a_sample_of_unit_factors_is_the_nominal_robot_and_walk(plan, semiquad_r
 
 
 class _StopAfter(threading.Event):
-    """A cancel event that is set from the n-th look on (walk_mujoco looks every 0.1 s simulated)."""
+    """A cancel event that is set from the n-th look on (the walk looks before each phase, and
+    walk_mujoco every 0.1 s simulated within one)."""
 
     def __init__(self, n: int):
         super().__init__()
@@ -162,15 +163,15 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
     mismatch path is smooth (the COM distances' convention, s from the link's end on the hind leg,
     c = l - s, kept). The slow C1 rocking (its bowl is shallow) amplifies: ~20 rad per unit of e."""
     base = semiquad_robot.params
-    nominal = walk_mujoco(plan, 1, record_dt=0.01, cancel=_StopAfter(15))
+    nominal = walk_mujoco(plan, 1, record_dt=0.01, cancel=_StopAfter(17))
     dev = []
     for e in (1e-4, 2e-4):
         f = (1 + e, 1 - e, 1 + e, 1 - e, 1 + e)
         p = perturbed_params(base, Sample(0, f, f, f[::-1], f, None, 0.0))
         np.testing.assert_allclose(p.com_distance, base.com_distance * np.array(f[::-1]), rtol=1e-12)
         np.testing.assert_allclose(p.l, base.l * np.array(f), rtol=1e-15)
-        near = walk_mujoco(plan, 1, robot_mismatch=p, record_dt=0.01, cancel=_StopAfter(15))
-        assert near.status == "cancelled" and near.touchdowns == 0
+        near = walk_mujoco(plan, 1, robot_mismatch=p, record_dt=0.01, cancel=_StopAfter(17))
+        assert near.status == "cancelled" and len(near.touchdowns) == 0
         k = min(len(near.t), len(nominal.t))
         assert np.array_equal(near.t[:k], nominal.t[:k]) and near.t[k - 1] >= 1.4
         dev.append(np.max(np.abs(near.X[:k] - nominal.X[:k])))
@@ -203,7 +204,7 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
         assert abs(err[i]) < (2.5e-3 if near_reach else 1.5e-3), s
         assert s.reached == (s.missed_landings >= missed_landing.REACH_AFTER)
     bare = walk_mujoco(dataclasses.replace(plan, ds_clearance=0.005), 1, delay=True, lead_in=0.0)
-    assert bare.status == "fell" and bare.touchdowns == 1 and bare.steps == ()
+    assert bare.status == "fell" and len(bare.touchdowns) == 1 and bare.steps == ()
 
 
 def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
@@ -248,7 +249,7 @@ def test_a_foot_that_misses_a_low_landing_spot_reaches_down(plan, monkeypatch):
     assert not res.steps[1].reached
     monkeypatch.setattr(missed_landing, "REACH_AFTER", 10**6)
     stuck = walk_mujoco(plan, 2, terrain=terrain)
-    assert stuck.status == "fell" and "no touchdown" in stuck.reason and stuck.touchdowns == 0
+    assert stuck.status == "fell" and "no touchdown" in stuck.reason and len(stuck.touchdowns) == 0
 
 
 def test_a_slip_is_sliding_not_the_rolling_of_the_foot_spheres(plan, semiquad_robot):
@@ -258,21 +259,22 @@ def test_a_slip_is_sliding_not_the_rolling_of_the_foot_spheres(plan, semiquad_ro
     import semiquad.engine.mujoco_walk as mw
 
     seen = {}
-    orig = mw._Walker.observe
+    orig = mw.MujocoWalkPlant._advance
 
-    def observe(self, t, meas, u):
+    def advance(self, t, now, u, label, cancel):
+        end = orig(self, t, now, u, label, cancel)
         if self.phase == "DS":
             if "a" not in seen:
                 seen["a"] = self.plant.feet_rolling()
             seen["b"] = self.plant.feet_rolling()
             seen["slide"] = self.plant.slide(seen["a"])
-        return orig(self, t, meas, u)
+        return end
 
-    mw._Walker.observe = observe
+    mw.MujocoWalkPlant._advance = advance
     try:
         res = walk_mujoco(plan, 1)
     finally:
-        mw._Walker.observe = orig
+        mw.MujocoWalkPlant._advance = orig
     assert res.status == "ok"
     a, b = seen["a"], seen["b"]
     moved = b[0] - a[0]
@@ -294,16 +296,18 @@ def test_the_unbiased_square_is_on_unless_the_plan_aims_its_landings(plan):
     state estimate (the default with noise), as asked otherwise;
     on, it changes the controller's input (the first 0.1 s with noise 1e-4 end elsewhere), off with no
     noise it changes nothing."""
-    stop = threading.Event()
-    stop.set()  # looked at after 100 samples: the walk ends 'cancelled' at 0.1 s
+    def looks_once():  # the walk looks before the first segment, then after 100 samples
+        return _StopAfter(1)  # ... where it ends 'cancelled' at 0.1 s
+
     aimed = design_walk(landing_depth=0.002)
-    assert walk_mujoco(plan, 1, cancel=stop).settings["unbias_speed"] is True
-    assert walk_mujoco(aimed, 1, cancel=stop).settings["unbias_speed"] is False
-    assert walk_mujoco(aimed, 1, cancel=stop, unbias_speed=True).settings["unbias_speed"] is True
-    assert walk_mujoco(plan, 1, noise=1e-4, cancel=stop).settings["unbias_speed"] is False  # it reads the estimate
-    on, off = (walk_mujoco(plan, 1, noise=1e-4, cancel=stop, record_dt=1e-3, unbias_speed=u, estimate=False)
+    assert walk_mujoco(plan, 1, cancel=looks_once()).settings["unbias_speed"] is True
+    assert walk_mujoco(aimed, 1, cancel=looks_once()).settings["unbias_speed"] is False
+    assert walk_mujoco(aimed, 1, cancel=looks_once(), unbias_speed=True).settings["unbias_speed"] is True
+    # it reads the estimate
+    assert walk_mujoco(plan, 1, noise=1e-4, cancel=looks_once()).settings["unbias_speed"] is False
+    on, off = (walk_mujoco(plan, 1, noise=1e-4, cancel=looks_once(), record_dt=1e-3, unbias_speed=u, estimate=False)
                for u in (True, False))
     assert on.status == off.status == "cancelled"
     assert np.max(np.abs(on.X[-1] - off.X[-1])) > 1e-9
-    quiet = [walk_mujoco(plan, 1, cancel=stop, record_dt=1e-3, unbias_speed=u).X for u in (True, False)]
+    quiet = [walk_mujoco(plan, 1, cancel=looks_once(), record_dt=1e-3, unbias_speed=u).X for u in (True, False)]
     assert np.array_equal(*quiet)

@@ -133,7 +133,7 @@ def test_in_mujoco_the_estimate_of_the_single_support_is_several_times_closer_th
     THETA = np.array([0, 0, 1, 1, 1, 0, 0], dtype=float)  # the hind stance's theta (eq. 29)
     monkeypatch.setattr(sensing.Sensors, "sample", sample)
     res = walk_mujoco(plan, 1, noise=1e-3, delay=True, seed=0, record_dt=1.0)
-    assert res.settings["estimate"] is True and res.touchdowns == 1
+    assert res.settings["estimate"] is True and len(res.touchdowns) == 1
     r = np.array(rows)
     assert len(r) > 2000
     est_th, est_dth = np.std(r[:, 2] - r[:, 0]), np.std(r[:, 3] - r[:, 1])

@@ -268,7 +268,7 @@ def test_walk_cancel_and_newer_run(fresh, monkeypatch):
     monkeypatch.setattr(wp, "simulate", lambda plan, steps, **kw: _fake_walk())
     assert wp.start_walk()  # supersedes the endless run
     assert wp.task.wait(TIMEOUT)
-    assert wp.result is not None and wp.result.status == "fake" and wp.track.duration == 1.0
+    assert wp.result is not None and wp.result.reason == "a fake walk" and wp.track.duration == 1.0
     assert "fake" in wp.table.content
     assert np.all(np.isnan(wp.chart.data[1]))  # no steps: the chart does not keep the last walk's
 
@@ -279,7 +279,9 @@ def _fake_walk():
     t = np.linspace(0.0, 1.0, 5)
     P = np.zeros((5, 6, 2))
     P[:, :, 0] = np.linspace(0, 0.3, 6)
-    return WalkResult((), t, np.zeros((5, 7)), np.zeros((5, 7)), P, np.array(["C1"] * 5), status="fake")
+    z = np.zeros
+    return WalkResult((), "failed", "a fake walk", t, z((5, 7)), z((5, 7)), z((5, 4)), z((5, 2)), z((5, 2)),
+                      np.array(["C1"] * 5), P)
 
 
 def test_sweep_with_dead_worker_processes_is_diagnosed_and_recovers(fresh, monkeypatch):

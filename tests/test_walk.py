@@ -175,9 +175,10 @@ def test_a_diverging_single_support_is_diagnosed(plan):
 
     bad = dataclasses.replace(plan, controllers=tuple(Thrower(c) for c in plan.controllers))
     res = simulate_walk(bad, 1, sample_dt=0.05, saturate=False)  # unlimited motors can throw it
-    assert "diverged" in res.status and res.steps == ()
+    assert res.status == "diverged" and "diverged" in res.reason and res.steps == ()
+    assert res.where.step == 0 and res.where.segment == plan.gait.segments[0].label
     held = simulate_walk(bad, 1, sample_dt=0.05)  # 20 N m motors cannot: it falls, and says so
-    assert "hit the ground" in held.status and held.steps == ()
+    assert held.status == "fell" and "hit the ground" in held.reason and held.steps == ()
 
 
 def test_a_gait_without_a_hybrid_controller_says_what_to_do(plan, monkeypatch):
@@ -195,7 +196,7 @@ def test_a_gait_without_a_hybrid_controller_says_what_to_do(plan, monkeypatch):
 def test_the_walks_fast_paths_equal_the_models(plan):
     """The inner loops' shortcuts give the model's numbers: Plant's compiled solve against
     FloatingModel.solve, the affine stance map against stance_coordinates and on_branch."""
-    from semiquad.walk.plant import plant as plant_of
+    from semiquad.walk.contact_solve import contact_solve as plant_of
     from semiquad.walk.single_support import SingleSupport
     from semiquad.walk.stance import on_branch
 

@@ -71,8 +71,9 @@ def walk_report(
         )
 
     res = run(q_off, "walk")
-    out["status"] = res.status
-    out["steps"] = [{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in r.items()} for r in res.table()]
+    d = res.to_dict()
+    out["status"], out["reason"], out["where"] = res.status, res.reason, d["where"]
+    out["steps"] = d["steps"]
     if q_off is not None:
         ref = run(None, "unperturbed walk")
         out["reference_status"] = ref.status
@@ -123,7 +124,7 @@ def perturbation_scan(
                 try:
                     res = simulate_walk(plan, steps, sample_dt=0.1, q_offset=None if velocity else off,
                                         dq_offset=off if velocity else None)
-                    row.update(status=res.status, steps=len(res.steps), refused=False)
+                    row.update(status=res.summary, steps=len(res.steps), refused=False)
                 except WalkError as e:  # a start below the ground: not a perturbation to survive
                     row.update(status=f"refused: {e}", steps=0, refused=True)
                 rows.append(row)
@@ -158,7 +159,8 @@ def _print(rep: dict) -> None:
         mu = ", ".join(f"{m:.3g}" for m in h["multipliers_abs"])
         print(f"  hybrid cycle multipliers |mu|: {mu}  (Riccati sweeps {h['sweeps']}, "
               f"residual {max(h['riccati_residuals']):.2g}, jump residual {h['jump_residual']:.2g})")
-    print(f"status: {rep['status']}; {len(rep['steps'])} of {rep['steps_asked']} steps")
+    print(f"status: {rep['status']}{'' if rep['status'] == 'ok' else ' (' + rep['reason'] + ')'}; "
+          f"{len(rep['steps'])} of {rep['steps_asked']} steps")
     print(" step stance  single support [s] (nominal)  step length [m] (nominal)  |x_perp| touchdown  max |u| [N m]")
     for r in rep["steps"]:
         print(f" {r['index'] + 1:4d} {r['stance']:6s}  {r['single_support_time']:8.4f} ({r['nominal_single_support_time']:.4f})"
@@ -214,16 +216,19 @@ def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, 
 
 
 def _print_mujoco(rep: dict) -> None:
-    print(f"engine: mujoco, controller: {rep['controller']}; status: {rep['status']} ({rep['reason']}); "
+    where = ", ".join(f"{k} {v + 1 if k == 'step' else v}" for k, v in rep["where"].items() if v is not None and k != "t")
+    print(f"engine: mujoco, controller: {rep['controller']}; status: {rep['status']} ({rep['reason']}"
+          f"{'; ' + where if where and rep['status'] != 'ok' else ''}); "
           f"{len(rep['steps'])} of {rep['steps_asked']} steps")
     print(f"simulated {rep['sim_time_s']:.2f} s in {rep['wall_time_s']:.2f} s ({rep['real_time_factor']:.2f}x real time)")
     print(" step stance  t_start  t_touchdown  t_end   step length [m] (nominal)  slip [mm]  |Fx|/Fy  max|u| [N m]"
-          "  impact [m/s]  |x_perp|  lead-in [s]  missed")
+          "  impact [m/s]  |x_perp|  lead-in [s]  missed  segments [s] (design)")
     for r in rep["steps"]:
         print(f" {r['index'] + 1:4d} {r['stance']:6s} {r['t_start']:8.3f} {r['t_touchdown']:8.3f} {r['t_end']:8.3f}"
               f"   {r['step_length']:.5f} ({r['nominal_step_length']:.5f})     {1e3 * r['stance_slip']:6.3f}"
-              f"  {r['max_friction_ratio']:.3f}  {r['max_torque']:8.3f}     {r['impact_speed']:.4f}   {r['x_perp_touchdown']:.3g}"
-              f"  {r['lead_in']:9.3f}  {r['missed_landings']}{' (reached)' if r['reached'] else ''}")
+              f"  {r['max_friction_ratio']:.3f}  {r['max_torque']:8.3f}     {r['touchdown_speed']:.4f}   {r['x_perp_touchdown']:.3g}"
+              f"  {r['lead_in']:9.3f}  {r['missed_landings']}{' (reached)' if r['reached'] else ''}"
+              f"  {' '.join(f'{a:.3f}' for a in r['segment_times'])} ({' '.join(f'{a:.3f}' for a in r['nominal_segment_times'])})")
 
 
 def _cmd_walk(args) -> int:

@@ -1,10 +1,11 @@
-"""The walk in MuJoCo: the library's controllers in the loop of an independent plant.
+"""The walk in MuJoCo: the walk's phases on an independent plant, the library's controllers in its loop.
 
-The plant is :class:`~semiquad.engine.mujoco_plant.MujocoPlant` (compliant contacts, Coulomb
+:class:`MujocoWalkPlant` is the :class:`~semiquad.walk.plant.Plant` that the one walk loop
+(:func:`semiquad.walk.driver.run_walk`) runs the plan's phases on, the same loop as the own-model
+walk's. Under it is :class:`~semiquad.engine.mujoco_plant.MujocoPlant` (compliant contacts, Coulomb
 friction, saturating motors). The controller runs at a fixed rate (default 1 kHz) with a
 zero-order hold and sees only the measurement (:meth:`MujocoPlant.measure`: X, dX with optional
-noise, the feet's contact forces), optionally one sample late. It is the own-model walk's
-(:mod:`semiquad.walk.simulate`):
+noise, the feet's contact forces), optionally one sample late. Per phase:
 
 * single support, segment k of the step: :meth:`TransverseController.evaluate` on the stance chain's
   pinned coordinates (:func:`semiquad.walk.stance.stance_coordinates`, eq. 29), torques mapped back
@@ -16,9 +17,9 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
   the ground earlier (after a lift-off from a double support it leaves the ground slowly) is not a
   touchdown. A foot that turns back just above the ground rocks back with the orbit and comes
   again; at its second miss it reaches down (:class:`semiquad.walk.missed_landing.MissedLanding`).
-* double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan of
-  :func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` from the measured touchdown pose to
-  :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
+* double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan that
+  :func:`semiquad.walk.phases.plan_double_support` makes for every plant from the measured touchdown
+  pose to :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
   ``ds_duration + ds_settle`` (the plan's), its first ``lead_in`` seconds (longer while the landed
   foot is off the ground) under :class:`semiquad.walk.lead_in_tracker.LeadIn`; then the next single
   support, its swing foot still down until its contact force vanishes (lift-off, measured).
@@ -26,10 +27,10 @@ noise, the feet's contact forces), optionally one sample late. It is the own-mod
 Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as the own model's check;
 the links are lines without knee geometry, and the double-support plans keep every joint ``plan.ds_clearance`` (8 mm) up
 (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), the stance foot off the ground for
-more than :data:`AIRBORNE_TIME`, no touchdown within 3 nominal single-support times, or no double
-support plan), 'slipped' (a supporting foot slid more than :data:`SLIP_LIMIT`: its centre's move less what
-its sphere's rolling gives, :meth:`MujocoPlant.slide`), 'diverged' (MuJoCo
-unstable, or a speed over 1e3), 'cancelled'.
+more than :data:`AIRBORNE_TIME`, or no touchdown within 3 nominal single-support times), 'slipped' (a
+supporting foot slid more than :data:`SLIP_LIMIT`: its centre's move less what its sphere's rolling
+gives, :meth:`MujocoPlant.slide`), 'diverged' (MuJoCo unstable, or a speed over 1e3), 'failed' (no
+double-support plan from the touchdown pose), 'cancelled' (:mod:`semiquad.status`).
 
 Units: t [s], lengths [m], angles [rad], forces [N], torques [N m], impulses [N s].
 """
@@ -39,28 +40,27 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 
 import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
-from semiquad.engine.records import PUSH_DURATION, MujocoStep, MujocoWalkResult, Push, Recorder, StepStats
+from semiquad.engine.records import PUSH_DURATION, Push
 from semiquad.engine.sensing import Sensors
 from semiquad.engine.start import start_state
 from semiquad.model.floating import Contact
 from semiquad.model.mjcf_floating import ContactSettings
 from semiquad.model.params import RobotParams
-from semiquad.progress import Progress, cancelled, report
-from semiquad.walk.closed_chain import DoubleSupportError
-from semiquad.walk.cycle import WalkError, holdable_start
+from semiquad.progress import Progress, cancelled
 from semiquad.walk.disturbance_observer import SupportObserver
 from semiquad.walk.double_support import DoubleSupportController
-from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
+from semiquad.walk.driver import run_walk
 from semiquad.walk.lead_in_tracker import LeadIn
 from semiquad.walk.missed_landing import MissedLanding
 from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
+from semiquad.walk.plant import Impact, Landing, PhaseEnd, Segment, StepContext
+from semiquad.walk.records import StepStats, WalkResult
 from semiquad.walk.stance import joint_torques, stance_floats
 from semiquad.walk.state_estimator import StateEstimator
 
@@ -76,178 +76,220 @@ LEAD_IN_MOST = 1.2  # [s]: and how long it may run while the landed foot is off 
 MAX_SPEED = 1e3
 
 
-class _Stop(Exception):
-    def __init__(self, status: str, reason: str):
-        super().__init__(reason)
-        self.status, self.reason = status, reason
+class MujocoWalkPlant:
+    """MuJoCo as the walk's plant (module docstring): a :class:`MujocoPlant` sampled at ``rate``
+    through :class:`~semiquad.engine.sensing.Sensors`, the plan's controllers in its loop.
 
+    A phase ends at a control sample without advancing the plant past it: the next phase's
+    controller acts at that same sample, on the same measurement.
 
-class _Walker:
-    """The phase machine of one MuJoCo walk (module docstring)."""
+    Args:
+        plan: the walk's design; plant: the MuJoCo plant, reset to its start state.
+        dt: the control period [s]; rng: the sensors' noise; noise, velocity_noise: their std;
+        delay: one-sample delay; estimate: feed the controller the state estimate; lead_in: seconds of
+        each double support under the lead-in tracker (0: none); unbias: take the velocity noise's
+        variance off dtheta^2; observer: the disturbance observer's bandwidth [1/s];
+        push: a push on the platform; record_dt: spacing of the time series [s].
+    """
 
-    def __init__(self, plan: WalkPlan, plant: MujocoPlant, dt: float, steps: int,
-                 warm_starts: dict[int, NDArray[np.float64]], lead_in: float, velocity_noise: float, unbias: bool,
-                 observer: float):
-        self.plan, self.plant, self.dt, self.n_steps = plan, plant, dt, steps
+    name = "mujoco"
+
+    def __init__(self, plan: WalkPlan, plant: MujocoPlant, *, dt: float, rng: np.random.Generator, noise: float,
+                 velocity_noise: float, delay: bool, estimate: bool, lead_in: float, unbias: bool, observer: float,
+                 push: Push | None, record_dt: float):
+        self.plan, self.plant, self.dt = plan, plant, dt
         self.observer = SupportObserver(observer, dt)  # semiquad.walk.disturbance_observer
-        self.since = np.zeros(4)  # the joint torques applied from the previous measurement to this one
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
-        self.lead: LeadIn | None = None
-        self.warm = warm_starts
-        self.steps: list[MujocoStep] = []
-        self.n = 0
-        self.touchdowns = 0  # touchdowns reached (a step whose double support failed counts too)
-        self.rec = Recorder()
-        self.plan_wall = 0.0  # [s] wall time of the double-support plans (SLSQP), part of the DS samples' time
-
-    # --- phases -----------------------------------------------------------------------------------
-
-    def start_single(self, t: float, meas: Measurement) -> None:
-        p = self.plan
-        self.gs = self.n % len(p.steps)
-        self.stance = p.stances[self.gs]
-        self.segs = p.steps[self.gs]
-        self.j = 0
+        self.push = push
+        self.every = max(1, round(record_dt / dt))
+        self.first = plant.measure(rng, noise, velocity_noise)  # what the first step starts from
+        est = StateEstimator(plan.model, dt, noise=max(noise, 1e-6),
+                             velocity_noise=max(velocity_noise, 1e-5)) if estimate else None
+        self.sensors = Sensors(plant, rng, noise, velocity_noise, delay, est, self.first)
+        self.since = np.zeros(4)  # the joint torques applied from the previous measurement to this one
+        self.i = 0  # the control sample
+        self._pending: tuple[float, Measurement, Measurement] | None = None  # sample i, not yet advanced
         self.phase = "SS"
-        self.t_start = t
+        self.lifted = False
+        self.lead: LeadIn | None = None
+        self.rows: dict[str, list] = {k: [] for k in ("t", "X", "dX", "u", "Fh", "Ff", "ph")}
+        self.stats = StepStats(plant.tau_max, F_ON, plan.mu)
+
+    # --- the plant's clock and state -------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return self.i * self.dt
+
+    def state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return self.plant.state()
+
+    def _seen(self) -> Measurement:
+        return self.first if self._pending is None and self.i == 0 else self._sample()[2]
+
+    def _contact_mode(self) -> Contact:
+        """The feet the plant stands on now, as the controller sees it."""
+        return self.stance if self.phase == "SS" and self.lifted else "double"
+
+    def _sample(self) -> tuple[float, Measurement, Measurement]:
+        """(t, now, seen) of the current control sample, measured once."""
+        if self._pending is None:
+            now, seen = self.sensors.sample(self._contact_mode())
+            self.since = self.sensors.since()
+            self._pending = (self.i * self.dt, now, seen)
+        return self._pending
+
+    def _advance(self, t: float, now: Measurement, u: NDArray[np.float64], label: str,
+                 cancel: threading.Event | None) -> PhaseEnd | None:
+        """Apply u over one control period, check the true state; a PhaseEnd when the walk must stop."""
+        pl, push = self.plant, self.push
+        f = push.impulse / PUSH_DURATION if push is not None and push.t <= t < push.t + PUSH_DURATION else 0.0
+        u = pl.advance(u, self.dt, f)
+        self.sensors.applied(u)
+        why = pl.unstable(MAX_SPEED)
+        if why is not None:
+            return PhaseEnd("diverged", why, t, "diverged", completed=False)
+        if pl.lowest_joint() < FALL_HEIGHT:
+            return PhaseEnd("fell", "a knee or hip reached the ground", t, "fell", completed=False)
+        sl = pl.slide(self.anchor)  # rolling of the foot spheres excluded
+        drift = abs(sl[self.si]) if self.phase == "SS" else max(abs(sl[0]), abs(sl[1]))
+        if drift > SLIP_LIMIT:
+            return PhaseEnd("slipped", f"a supporting foot slid {1e3 * drift:.1f} mm", t, "slipped", completed=False)
+        self.stats.add(drift, now.F_hind, now.F_front, u)
+        self.stats.add_margins(now.F_hind, now.F_front, self.stance if self.phase == "SS" else None)
+        if self.i % self.every == 0:
+            X, dX = pl.state()
+            r = self.rows
+            for k, v in (("t", t), ("X", X), ("dX", dX), ("u", u), ("Fh", now.F_hind), ("Ff", now.F_front),
+                         ("ph", label)):
+                r[k].append(v)
+        self.i += 1
+        self._pending = None
+        if self.i % 100 == 0 and cancelled(cancel):
+            return PhaseEnd("cancelled", f"cancelled at t = {t:.2f} s", t, "cancelled", completed=False)
+        return None
+
+    # --- the phases ------------------------------------------------------------------------------
+
+    def begin_step(self, step: StepContext) -> float:
+        p = self.plan
+        meas = self._seen()
+        self.stance = step.stance
+        self.phase = "SS"
         feet = self.plant.feet()
         self.si, self.wi = (0, 1) if self.stance == "hind" else (1, 0)
-        self.swing_x0 = float(feet[self.wi, 0])
         self.anchor = self.plant.feet_rolling()
         F = (meas.F_hind, meas.F_front)
-        self.lifted = F[self.wi][1] < F_OFF
+        self.lifted = bool(F[self.wi][1] < F_OFF)
         self.unloaded_since: float | None = None
-        self.switches: list[float] = []
-        self.stats = StepStats(self.plant.tau_max, F_ON)
-        self.t_limit = t + 3.0 * p.nominal_single_support_time(self.gs)
+        self.stats = StepStats(self.plant.tau_max, F_ON, p.mu)
+        self.t_limit = self.time + 3.0 * p.nominal_single_support_time(step.gait_step)
         self.x_perp = np.zeros(2 * p.robot.n - 1)
         self.speed_var = theta_speed_variance(self.stance, self.velocity_noise) if self.unbias else 0.0
         self.miss: MissedLanding | None = None
         self.observer.start()
+        self.lead = None
+        return float(feet[self.wi, 0])
 
-    def start_double(self, t: float, meas: Measurement) -> None:
-        p, m = self.plan, self.plan.model
-        P = m.joint_positions(meas.X)
-        feet = np.concatenate([P[0], P[-1]])
-        nxt = (self.gs + 1) % len(p.steps)
-        t0 = time.perf_counter()
-        try:
-            goal = holdable_start(p.cycle, nxt, feet)
-            fr = plan_feasible_reconfiguration(
-                m, meas.X, goal, duration=p.ds_duration, mu=p.mu, clearance=p.ds_clearance,
-                warm_start=self.warm.get(nxt)
-            )
-            self.warm[nxt] = fr.coefficients
-            ds_plan = fr.plan
-        except (DoubleSupportError, WalkError) as e:
-            raise _Stop("fell", f"step {self.n}: no double support plan from the touchdown pose ({e})") from None
-        if self.lead_in > 0:
-            robot = p.gait.segments[self.segs[-1]].robot  # the stance chain the step ran on
-            self.lead = LeadIn(robot, self.stance, ds_plan, self.lead_in, most=max(LEAD_IN_MOST, self.lead_in),
-                               off=F_OFF)
-        self.plan_wall += time.perf_counter() - t0
-        self.ds = DoubleSupportController(m, ds_plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
-        self.phase = "DS"
-        self.t_td = t
-        self.t_ds_end = t + p.ds_duration + p.ds_settle
-        self.anchor = self.plant.feet_rolling()
-
-    def contact_mode(self) -> Contact:
-        """The feet the plant stands on now, as the controller sees it."""
-        return self.stance if self.phase == "SS" and self.lifted else "double"
-
-    # --- one control sample -----------------------------------------------------------------------
-
-    def torque(self, t: float, meas: Measurement) -> NDArray[np.float64]:
-        """The controller's torque at sample time t from the measurement; switches phases."""
-        if self.phase == "DS":
-            if t >= self.t_ds_end - 1e-12:
-                self.end_step(t)
-                self.n += 1
-                if self.n >= self.n_steps:
-                    raise _Stop("ok", f"{self.n_steps} steps walked")
-                self.start_single(t, meas)
-            else:
-                s, lead, F = t - self.t_td, self.lead, (meas.F_hind, meas.F_front)[self.wi]  # the landed foot's
-                u = None if lead is None else lead.torque(s, meas.X, meas.dX, float(F[1]))  # force: how long it runs
-                return self.ds.command(s, meas.X, meas.dX).u if u is None else u
+    def single_support(self, phase: Segment, step: StepContext, cancel: threading.Event | None) -> PhaseEnd:
         p = self.plan
-        k = self.segs[self.j]
+        k = phase.k
         ctrl = p.controllers[k]
         orb = ctrl.orbit
-        q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
-        dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
         aim = p.landing(k)
-        qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
-        Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
-        if self.lifted and self.j == len(self.segs) - 1:  # semiquad.walk.missed_landing
-            self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
-            qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=Fy[self.wi] > F_OFF)
-        u, _, x, tau = (p.schedule(k) or ctrl).evaluate(0.0, qa, dqa)  # compiled, one state
-        self.x_perp = x
-        if self.miss is not None and self.miss.reach is not None:
-            u = np.asarray(u) + self.miss.reach.servo(x)
-        if self.lifted and self.observer.bandwidth > 0:  # off: nothing on the hot path
-            comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance))
-            u = np.asarray(u) + (0.0 if comp is None else comp)
-        if orb.signed_phase_one(tau) >= 0.5 * orb.period and self.j < len(self.segs) - 1:
-            self.j += 1
-            self.switches.append(t)
-            return self.torque(t, meas)
-        if not self.lifted and Fy[self.wi] < F_OFF:
-            self.lifted = True
-        if Fy[self.si] < F_OFF:
-            self.unloaded_since = t if self.unloaded_since is None else self.unloaded_since
-            if t - self.unloaded_since > AIRBORNE_TIME:
-                raise _Stop("fell",
-                            f"step {self.n}: the stance foot left the ground at t = {self.unloaded_since:.3f} s")
-        else:
-            self.unloaded_since = None
-        if self.lifted and Fy[self.wi] > F_ON and self.j == len(self.segs) - 1:
-            self.touchdown(t, meas)
-            return self.torque(t, meas)
-        if t > self.t_limit:
-            raise _Stop("fell", f"step {self.n}: no touchdown within 3 nominal single-support times (t = {t:.2f} s)")
-        return joint_torques(np.asarray(u), self.stance)
+        law = p.schedule(k) or ctrl
+        label = f"SS {phase.label}"
+        half = 0.5 * orb.period
+        while True:
+            t, now, meas = self._sample()
+            q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
+            dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
+            qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
+            Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
+            if self.lifted and phase.last:  # semiquad.walk.missed_landing
+                self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
+                qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=Fy[self.wi] > F_OFF)
+            u, _, x, tau = law.evaluate(0.0, qa, dqa)  # compiled, one state
+            self.x_perp = x
+            if self.miss is not None and self.miss.reach is not None:
+                u = np.asarray(u) + self.miss.reach.servo(x)
+            if self.lifted and self.observer.bandwidth > 0:  # off: nothing on the hot path
+                comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance))
+                u = np.asarray(u) + (0.0 if comp is None else comp)
+            if orb.signed_phase_one(tau) >= half and not phase.last:
+                return PhaseEnd("ok", "", t, "switch")
+            if not self.lifted and Fy[self.wi] < F_OFF:
+                self.lifted = True
+            if Fy[self.si] < F_OFF:
+                self.unloaded_since = t if self.unloaded_since is None else self.unloaded_since
+                if t - self.unloaded_since > AIRBORNE_TIME:
+                    return PhaseEnd("fell", f"the stance foot left the ground at t = {self.unloaded_since:.3f} s",
+                                    t, "airborne", completed=False)
+            else:
+                self.unloaded_since = None
+            if self.lifted and Fy[self.wi] > F_ON and phase.last:
+                return PhaseEnd("ok", "", t, "contact")
+            if t > self.t_limit:
+                return PhaseEnd("fell", f"no touchdown within 3 nominal single-support times (t = {t:.2f} s)", t,
+                                "no touchdown", completed=False)
+            end = self._advance(t, now, joint_torques(np.asarray(u), self.stance), label, cancel)
+            if end is not None:
+                return end
 
-    def touchdown(self, t: float, meas: Measurement) -> None:
-        self.touchdowns += 1
-        feet = self.plant.feet()
-        v = self.plant.feet_velocity()
-        self.pending = dict(
-            index=self.n, stance=self.stance, t_start=self.t_start, t_touchdown=t,
-            step_length=float(feet[self.wi, 0]) - self.swing_x0,
-            nominal_step_length=float(self.plan.gait.step_lengths[self.gs]),
-            impact_speed=float(np.linalg.norm(v[self.wi])),
-            x_perp_touchdown=float(np.max(np.abs(self.x_perp))), segment_switches=tuple(self.switches),
-            missed_landings=0 if self.miss is None else self.miss.misses,
-            reached=self.miss is not None and self.miss.reach is not None,
-        )
-        self.start_double(t, meas)
-
-    def observe(self, t: float, meas: Measurement, u: NDArray[np.float64]) -> None:
-        """Per-sample checks on the true state and the step's statistics; u: the applied torques."""
+    def touchdown(self, step: StepContext) -> Landing:
         pl = self.plant
-        why = pl.unstable(MAX_SPEED)
-        if why is not None:
-            raise _Stop("diverged", f"step {self.n}, t = {t:.3f} s: {why}")
-        if pl.lowest_joint() < FALL_HEIGHT:
-            raise _Stop("fell", f"step {self.n}, t = {t:.3f} s: a knee or hip reached the ground")
-        sl = pl.slide(self.anchor)  # rolling of the foot spheres excluded
-        drift = abs(sl[self.si]) if self.phase == "SS" else max(abs(sl[0]), abs(sl[1]))
-        if drift > SLIP_LIMIT:
-            raise _Stop("slipped", f"step {self.n}, t = {t:.3f} s: a supporting foot slid {1e3 * drift:.1f} mm")
-        self.stats.add(drift, meas.F_hind, meas.F_front, u)
+        feet = pl.feet()
+        v = pl.feet_velocity()
+        X, dX = pl.state()
+        return Landing(self.time, X, dX, float(feet[self.wi, 0]) - step.swing_x0, float(feet[self.wi, 1]),
+                       float(np.linalg.norm(v[self.wi])), "contact")
 
-    def end_step(self, t: float) -> None:
-        """Close the pending step's record at the end of its double support (time t)."""
-        self.steps.append(MujocoStep(
-            **self.pending, **self.stats.fields(),  # type: ignore[arg-type]  # the fields by name
-            t_end=t,
-            lead_in=0.0 if self.lead is None else (t - self.t_td if self.lead.handed_over is None
-                                                   else self.lead.handed_over),
-        ))
+    def impact(self, step: StepContext) -> Impact:
+        meas = self._sample()[2]
+        P = self.plan.model.joint_positions(meas.X)
+        return Impact(np.array(meas.X, float), np.concatenate([P[0], P[-1]]), float(np.max(np.abs(self.x_perp))))
+
+    def double_support(self, step: StepContext, cancel: threading.Event | None) -> PhaseEnd:
+        p, m = self.plan, self.plan.model
+        ds_plan = step.double_support
+        assert ds_plan is not None  # planned after the impact
+        if self.lead_in > 0:
+            robot = p.gait.segments[step.segments[-1]].robot  # the stance chain the step ran on
+            self.lead = LeadIn(robot, self.stance, ds_plan.plan, self.lead_in,
+                               most=max(LEAD_IN_MOST, self.lead_in), off=F_OFF)
+        ds = DoubleSupportController(m, ds_plan.plan, mu=p.mu, margin=p.ds_margin, tau_max=p.tau_max)
+        self.phase = "DS"
+        t_td = self.time
+        t_end = t_td + p.ds_duration + p.ds_settle
+        self.anchor = self.plant.feet_rolling()
+        lead = self.lead
+        while True:
+            t, now, meas = self._sample()
+            if t >= t_end - 1e-12:
+                self.lead_time = 0.0 if lead is None else (t - t_td if lead.handed_over is None else lead.handed_over)
+                X = self.plant.state()[0]
+                e = X - ds_plan.goal
+                e[2:] = np.angle(np.exp(1j * e[2:]))
+                self.liftoff_error = float(np.max(np.abs(e)))
+                return PhaseEnd("ok", "", t, "time")
+            s, F = t - t_td, (meas.F_hind, meas.F_front)[self.wi]  # the landed foot's force: how long it runs
+            u = None if lead is None else lead.torque(s, meas.X, meas.dX, float(F[1]))
+            end = self._advance(t, now, ds.command(s, meas.X, meas.dX).u if u is None else u, "DS", cancel)
+            if end is not None:
+                return end
+
+    def end_step(self, step: StepContext) -> dict[str, object]:
+        return dict(**self.stats.fields(), liftoff_error=self.liftoff_error,
+                    missed_landings=0 if self.miss is None else self.miss.misses,
+                    reached=self.miss is not None and self.miss.reach is not None, lead_in=self.lead_time)
+
+    def arrays(self) -> dict[str, NDArray]:
+        r = self.rows
+        return dict(t=np.array(r["t"], float), X=np.array(r["X"], float).reshape(-1, 7),
+                    dX=np.array(r["dX"], float).reshape(-1, 7), u=np.array(r["u"], float).reshape(-1, 4),
+                    F_hind=np.array(r["Fh"], float).reshape(-1, 2), F_front=np.array(r["Ff"], float).reshape(-1, 2),
+                    phase=np.array(r["ph"], dtype=str))
 
 
 def walk_mujoco(
@@ -271,7 +313,7 @@ def walk_mujoco(
     estimate: bool | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
-) -> MujocoWalkResult:
+) -> WalkResult:
     """Walk ``steps`` steps of ``plan`` in MuJoCo from the gait's first pose (hind foot at the origin).
 
     Args:
@@ -294,7 +336,7 @@ def walk_mujoco(
         push: a horizontal impulse on the platform; terrain: ground tiles (x0, x1, height) [m].
         contact: MuJoCo contact settings; record_dt: spacing of the time series [s].
         warm_starts: per gait step, the double support plans' lead-in coefficients to start from
-            (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), updated in place;
+            (:func:`~semiquad.walk.phases.plan_double_support`), updated in place;
             None: a copy of ``plan.ds_warm_starts``, left as it was, so that the walk depends only on
             its arguments (SLSQP's result depends on its start: a walk that wrote its plans back
             into the plan would change every later walk of that plan, e.g. a robustness sample's
@@ -322,61 +364,13 @@ def walk_mujoco(
     rng = np.random.default_rng(seed)
     X0, dX0 = start_state(plan, params)
     plant.reset(X0, dX0)
-    w = _Walker(plan, plant, dt, int(steps), dict(plan.ds_warm_starts) if warm_starts is None else warm_starts,
-                lead_in, vnoise, unbias_speed, float(observer))
+    walker = MujocoWalkPlant(plan, plant, dt=dt, rng=rng, noise=noise, velocity_noise=vnoise, delay=delay,
+                             estimate=estimate, lead_in=lead_in, unbias=unbias_speed, observer=float(observer),
+                             push=push, record_dt=record_dt)
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
                     seed=int(seed), lead_in=float(lead_in), unbias_speed=bool(unbias_speed),
                     observer=float(observer), estimate=bool(estimate),
                     mismatch=robot_mismatch is not None, terrain=terrain is not None,
                     push=None if push is None else [push.t, push.impulse], timestep=plant.timestep)
-    every = max(1, round(record_dt / dt))
-    status, reason = "ok", ""
-    wall = time.perf_counter()
-    meas = plant.measure(rng, noise, vnoise)
-    w.start_single(0.0, meas)
-    est = StateEstimator(plan.model, dt, noise=max(noise, 1e-6), velocity_noise=max(vnoise, 1e-5)) if estimate else None
-    sensors = Sensors(plant, rng, noise, vnoise, delay, est, meas)
-    i = 0
-    report(progress, 0.0, f"step 1 of {steps}")
-    clock = time.perf_counter
-    spent = [0.0, 0.0]  # wall time of the single- and the double-support samples [s]
-    count = [0, 0]
-    last = clock()
-    try:
-        while True:
-            t = i * dt
-            now, seen = sensors.sample(w.contact_mode())
-            w.since = sensors.since()
-            n_before = w.n
-            u = w.torque(t, seen)
-            if w.n != n_before:
-                report(progress, w.n / steps, f"step {w.n + 1} of {steps}")
-            f = push.impulse / PUSH_DURATION if push is not None and push.t <= t < push.t + PUSH_DURATION else 0.0
-            u = plant.advance(u, dt, f)
-            sensors.applied(u)
-            w.observe(t, now, u)
-            if i % every == 0:
-                w.rec.add(t, plant.state()[0], u, now.F_hind, now.F_front,
-                          "DS" if w.phase == "DS" else f"SS {plan.gait.segments[w.segs[w.j]].label}")
-            i += 1
-            ds = w.phase == "DS"
-            now_wall = clock()
-            spent[ds] += now_wall - last
-            count[ds] += 1
-            last = now_wall
-            if i % 100 == 0 and cancelled(cancel):
-                raise _Stop("cancelled", f"cancelled at t = {t:.2f} s")
-    except _Stop as stop:
-        status, reason = stop.status, stop.reason
-    wall = time.perf_counter() - wall
-    if status == "ok":
-        report(progress, 1.0, reason)
-    log.info("MuJoCo walk: %s (%s), %d steps, %.1f s simulated in %.1f s", status, reason, len(w.steps), i * dt, wall)
-    return MujocoWalkResult(
-        steps=tuple(w.steps), status=status, reason=reason,  # type: ignore[arg-type]
-        **w.rec.arrays(), sim_time=i * dt, wall_time=wall, settings=settings,
-        touchdowns=w.touchdowns, timing={
-            "single_support_sim": count[0] * dt, "single_support_wall": spent[0],
-            "double_support_sim": count[1] * dt, "double_support_wall": spent[1] - w.plan_wall,
-            "double_support_planning_wall": w.plan_wall},
-    )
+    return run_walk(plan, walker, int(steps), warm_starts=warm_starts, settings=settings, progress=progress,
+                    cancel=cancel)

@@ -115,8 +115,9 @@ def run_sample(s: Sample, steps: int, rate: float, noise: float, delay: bool,
                         push=None if s.push is None else Push(*s.push), terrain=terrain_tiles(s), record_dt=1.0,
                         observer=observer, estimate=estimate)
     return {
-        "sample": s._asdict(), "status": r.status, "reason": r.reason, "steps": len(r.steps),
-        "touchdowns": r.touchdowns, "ideal": ideal_row(Robot(params), plan.gait),
+        "sample": s._asdict(), "status": r.status, "reason": r.reason, "where": r.where.to_dict(),
+        "steps": len(r.steps),
+        "touchdowns": len(r.touchdowns), "ideal": ideal_row(Robot(params), plan.gait),
         "step_length_error": [st.step_length - st.nominal_step_length for st in r.steps],
         "max_torque": [st.max_torque for st in r.steps], "slip": [st.stance_slip for st in r.steps],
         "sim_time": r.sim_time, "wall_time": r.wall_time,

@@ -46,11 +46,11 @@ from numpy.typing import NDArray
 
 from semiquad.model.floating import FloatingModel
 from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.contact_solve import contact_solve
 from semiquad.walk.ds_command import CompiledCommand
 from semiquad.walk.ds_kernel import kernel
 from semiquad.walk.force_distribution import DoubleSupportCommand, distribute
 from semiquad.walk.impact import cone_margin
-from semiquad.walk.plant import plant
 from semiquad.walk.reconfiguration import ReconfigurationPlan
 
 TWO_PI = 2 * math.pi
@@ -189,7 +189,7 @@ def simulate_double_support(
     if lifting is not None and foot is None:
         raise DoubleSupportError(f"lifting: expected 'hind', 'front' or None, found {lifting!r}")
 
-    solve = plant(m).solve
+    solve = contact_solve(m).solve
     kern = kernel(m) if compiled else None
 
     def f(x, u):

@@ -28,9 +28,9 @@ from scipy.integrate import solve_ivp
 from semiquad.control.controller import TransverseController
 from semiquad.control.gain_schedule import GainSchedule
 from semiquad.model.floating import FloatingModel
+from semiquad.walk.contact_solve import contact_solve
 from semiquad.walk.impact import cone_margin
 from semiquad.walk.landing import LandingAim
-from semiquad.walk.plant import plant
 from semiquad.walk.stance import Stance, joint_torques, stance_coordinates, swing_point
 
 MAX_SPEED = 1e3  # [rad/s, m/s]: a single support whose speeds reach this has diverged
@@ -40,7 +40,8 @@ ENDS_OK = frozenset({"switch", "touchdown", "turning"})
 class SingleSupportRun(NamedTuple):
     """A finished segment: the end state X, dX (ndof,), samples t (k,), Xs, dXs (k, ndof), how it ended
     ('switch', 'touchdown', 'turning', or what failed), its least stance-force margin [N] and the
-    largest |u| the controller applied at the samples [N m]."""
+    largest |u| the controller applied at the samples [N m]; the samples' torques u (k, n-1) [N m] and
+    the feet's reactions F_hind, F_front (k, 2) [N]."""
 
     X: NDArray[np.float64]
     dX: NDArray[np.float64]
@@ -50,6 +51,9 @@ class SingleSupportRun(NamedTuple):
     end: str
     stance_margin: float
     max_torque: float
+    u: NDArray[np.float64]
+    F_hind: NDArray[np.float64]
+    F_front: NDArray[np.float64]
 
 
 class _Event:
@@ -101,7 +105,7 @@ class SingleSupport:
         self._torque = fast.torque if fast is not None else controller.torque
         self._project = fast.project if fast is not None else controller.orbit.project
         self._L, self._o = stance_map(stance, self.nd)
-        self._plant = plant(model)
+        self._solve = contact_solve(model)
         self._points_last: tuple[bytes, NDArray[np.float64]] = (b"", np.zeros((model.n + 1, 2)))
         self._theta0 = float(controller.orbit.theta0)
         self._half = 0.5 * float(controller.orbit.period)
@@ -154,7 +158,7 @@ class SingleSupport:
 
     def swing_normal_force(self, t: float, x: NDArray[np.float64]) -> float:
         X, dX = x[: self.nd], x[self.nd :]
-        r = self._plant.solve(X, dX, self.torque(X, dX), "double")  # [ddX, F_hind, F_front]
+        r = self._solve.solve(X, dX, self.torque(X, dX), "double")  # [ddX, F_hind, F_front]
         return float(r[10] if self.sw == self.m.n else r[8])
 
     def speed_margin(self, t: float, x: NDArray[np.float64]) -> float:
@@ -166,7 +170,7 @@ class SingleSupport:
         """d/dt [X, dX] under the controller; frozen (zero) once non-finite or past MAX_SPEED, where
         the speed event has already ended the run."""
 
-        nd, solve = self.nd, self._plant.solve
+        nd, solve = self.nd, self._solve.solve
 
         def f(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
             X, dX = x[:nd], x[nd:]
@@ -207,9 +211,12 @@ class SingleSupport:
                 end = "touchdown" if self.swing_height(0, x0) < -1e-9 else "turning"
             else:
                 end = "switch"
+            u0 = self.torque(x0[:nd], x0[nd:])
+            F0 = self.m.solve(x0[None, :nd], x0[None, nd:], u0[None, :], contact=self.stance)
             return SingleSupportRun(
                 np.array(X0), np.array(dX0), np.array([t0]), x0[None, :nd], x0[None, nd:], end, np.inf,
-                float(np.max(np.abs(self.torque(x0[:nd], x0[nd:])))),
+                float(np.max(np.abs(u0))), u0[None, :], np.asarray(F0.F_hind).reshape(1, 2),
+                np.asarray(F0.F_front).reshape(1, 2),
             )
         pieces, t_off, end = [], 0.0, "timeout"
         contacts: list[Literal["double", "hind", "front"]] = ["double", self.stance] if held else [self.stance]
@@ -229,7 +236,8 @@ class SingleSupport:
             u = np.array([self.torque(x[:nd], x[nd:]) for x in xs])
             F = self.m.solve(xs[:, :nd], xs[:, nd:], u, contact=contact)
             Fs = F.F_hind if self.stance == "hind" else F.F_front
-            pieces.append((ts, xs, float(np.min(cone_margin(Fs, self.mu))), float(np.max(np.abs(u)))))
+            pieces.append((ts, xs, float(np.min(cone_margin(Fs, self.mu))), float(np.max(np.abs(u))), u,
+                           np.asarray(F.F_hind).reshape(-1, 2), np.asarray(F.F_front).reshape(-1, 2)))
             x0, t_off = sol.y[:, -1], T
             if end != "liftoff":
                 break
@@ -239,4 +247,6 @@ class SingleSupport:
         umax = max(p[3] for p in pieces)
         if margin < 0 and end in ENDS_OK:
             end = f"the stance foot left the friction cone (margin {margin:.3g} N)"
-        return SingleSupportRun(x0[:nd], x0[nd:], t0 + ts, xs[:, :nd], xs[:, nd:], end, margin, umax)
+        us = np.concatenate([p[4] for p in pieces])
+        Fh, Ff = np.concatenate([p[5] for p in pieces]), np.concatenate([p[6] for p in pieces])
+        return SingleSupportRun(x0[:nd], x0[nd:], t0 + ts, xs[:, :nd], xs[:, nd:], end, margin, umax, us, Fh, Ff)

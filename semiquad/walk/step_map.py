@@ -33,7 +33,7 @@ def return_map(
     res, _ = walk_from(plan, X, dX, n_steps=steps + 1, start="touchdown", sample_dt=0.05, final_ds=False)
     if len(res.touchdowns) < steps + 1:
         raise WalkError(
-            f"the return map needs {steps} more touchdowns, found {len(res.touchdowns) - 1}: {res.status}"
+            f"the return map needs {steps} more touchdowns, found {len(res.touchdowns) - 1}: {res.summary}"
         )
     nd = plan.model.ndof
     Xn = res.touchdowns[steps].copy()

@@ -1,6 +1,6 @@
 """Where a MuJoCo walk's control sample goes: wall time per call of the loop's parts, per phase.
 
-Wraps the plant's and the walker's per-sample methods (and ``mujoco.mj_step``) with a clock and
+Wraps the plant's and the walk plant's per-sample methods (and ``mujoco.mj_step``) with a clock and
 walks the shipped plan once warm (BLAS pinned); each time includes the wrapper's own ~0.3 us.
 Run: ``python -m benchmarks.mujoco_parts`` (not part of ``python -m benchmarks``: no baseline).
 """
@@ -41,19 +41,19 @@ def main() -> None:
         plan = design_walk()
         warm: dict = {}
         mw.walk_mujoco(plan, 1, warm_starts=warm)
-        init = mw._Walker.__init__
+        init = mw.MujocoWalkPlant.__init__
 
         def remember(self, *a, **k):
             init(self, *a, **k)
             walker.append(self)
 
-        mw._Walker.__init__ = remember  # type: ignore[method-assign]
+        mw.MujocoWalkPlant.__init__ = remember  # type: ignore[method-assign]
         for obj, name, label in [
             (mw.MujocoPlant, "measure", "measure"), (mw.MujocoPlant, "foot_forces_floats", "  contact forces"),
-            (mw._Walker, "torque", "controller"), (mw, "stance_floats", "  stance coordinates"),
+            (mw, "stance_floats", "stance coordinates"),
             (GainSchedule, "evaluate", "  gain schedule"), (mw.DoubleSupportController, "command", "  ds command"),
-            (mw.MujocoPlant, "advance", "advance"), (mujoco, "mj_step", "  mj_step"),
-            (mw._Walker, "observe", "checks and statistics"),
+            (mw.MujocoPlant, "advance", "  plant.advance"), (mujoco, "mj_step", "    mj_step"),
+            (mw.MujocoWalkPlant, "_advance", "advance, checks and statistics"),
         ]:
             wrap(obj, name, label)
         r = mw.walk_mujoco(plan, 1, warm_starts=dict(warm))

@@ -19,7 +19,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 MAX_LINES = 400
 RANK = {"errors": 0, "progress": 0, "atomic_write": 0, "blas": 0, "inputs": 0, "parallel": 0,
-        "model": 1, "vhc": 2, "control": 3, "walk": 4, "synthesis": 4, "engine": 5, "figures": 6, "cli": 7}
+        "model": 1, "vhc": 2, "control": 3, "walk": 4, "synthesis": 4, "estimation": 5, "engine": 6, "figures": 7,
+        "cli": 8, "status": 0}
 
 
 def module_name(path: Path) -> str:

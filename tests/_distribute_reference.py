@@ -1,6 +1,6 @@
 """The double-support force distribution as the walk computed it before DAQP (issue 14): the active
 sets of the cone QP enumerated, SVD bases, separate model calls. The reference that
-semiquad.walk.force_distribution.distribute must reproduce (tests/test_double_support.py)."""
+semiquad.walk.double_support.force_distribution.distribute must reproduce (tests/test_double_support.py)."""
 
 from __future__ import annotations
 

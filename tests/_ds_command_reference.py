@@ -2,7 +2,7 @@
 evaluated in numpy (ReconfigurationPlan.reference), the tracking error and commanded acceleration in
 numpy, the compiled distribution up to the QP, DAQP, and where the torque leaves the motors' limits
 the whole numpy distribution with the limits, then the clip. The reference that
-semiquad.walk.double_support.DoubleSupportController.command must reproduce (tests/test_ds_command.py)."""
+semiquad.walk.double_support.controller.DoubleSupportController.command must reproduce (tests/test_ds_command.py)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from semiquad.walk.ds_kernel import kernel
-from semiquad.walk.force_distribution import DoubleSupportCommand, cone_qp, distribute
+from semiquad.walk.double_support.force_distribution import DoubleSupportCommand, cone_qp, distribute
+from semiquad.walk.double_support.kernel import kernel
 
 
 def reference_command(ctrl, t, X, dX):

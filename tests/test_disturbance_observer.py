@@ -1,4 +1,5 @@
-"""The single supports' acceleration disturbance observer for mismatched robots (semiquad.walk.disturbance_observer)."""
+"""The single supports' acceleration disturbance observer for mismatched robots
+(semiquad.estimation.disturbance_observer)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ import pytest
 
 from semiquad.engine import walk_mujoco
 from semiquad.engine.robustness import draw_samples, perturbed_params
+from semiquad.estimation.disturbance_observer import DisturbanceObserver, ObserverError
 from semiquad.walk import design_walk
-from semiquad.walk.disturbance_observer import DisturbanceObserver, ObserverError
 
 DT = 1e-3
 
@@ -69,16 +70,15 @@ def test_in_mujoco_the_observer_removes_most_of_a_mismatched_robots_y_error(plan
     import semiquad.engine.mujoco_walk as mw
 
     errors: list[float] = []
-    original = mw._Walker.torque
+    original = mw.MujocoWalkPlant._advance
 
-    def torque(self, t, meas):
-        u = original(self, t, meas)
+    def advance(self, t, now, u, label, cancel):  # each sample, after the controller set x_perp
         if self.phase == "SS" and t < 1.5:
             m = (len(self.x_perp) - 1) // 2
             errors.append(float(np.max(np.abs(self.x_perp[1:m + 1]))))
-        return u
+        return original(self, t, now, u, label, cancel)
 
-    monkeypatch.setattr(mw._Walker, "torque", torque)
+    monkeypatch.setattr(mw.MujocoWalkPlant, "_advance", advance)
     params = perturbed_params(plan.robot.params, draw_samples(1, size=0.005)[0])
     rms = []
     for bw in (0.0, 50.0):
@@ -93,7 +93,7 @@ def test_in_mujoco_the_observer_removes_most_of_a_mismatched_robots_y_error(plan
 def test_the_walks_observer_is_fed_once_a_sample_and_renewed_each_single_support(plan):
     """SupportObserver: bandwidth 0 gives no torque; a second call at the same sample time (a segment
     switch re-evaluates the controller) does not fold the measurement in twice; start() drops it."""
-    from semiquad.walk.disturbance_observer import SupportObserver
+    from semiquad.estimation.disturbance_observer import SupportObserver
 
     orb = _segment(plan)
     q, dq, u = np.array(orb.cs.q(float(orb.theta0))), np.zeros(orb.robot.n), np.ones(orb.robot.n - 1)

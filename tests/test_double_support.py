@@ -1,4 +1,4 @@
-"""Double support on the closed chain (semiquad.walk.double_support)."""
+"""Double support on the closed chain (semiquad.walk.double_support.controller)."""
 
 from __future__ import annotations
 
@@ -10,18 +10,18 @@ from scipy.optimize import minimize
 import semiquad as sq
 from semiquad.model.floating import FloatingModel, floating_from_pinned
 from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
-from semiquad.walk.closed_chain import (
+from semiquad.walk.double_support.closed_chain import (
     DoubleSupportError,
     feet_jacobian,
     feet_positions,
     floating_from_points,
     project_to_chain,
 )
-from semiquad.walk.double_support import DoubleSupportController, simulate_double_support
-from semiquad.walk.ds_kernel import kernel
-from semiquad.walk.force_distribution import cone_qp, distribute
+from semiquad.walk.double_support.controller import DoubleSupportController, simulate_double_support
+from semiquad.walk.double_support.force_distribution import cone_qp, distribute
+from semiquad.walk.double_support.kernel import kernel
+from semiquad.walk.double_support.reconfiguration import plan_reconfiguration
 from semiquad.walk.impact import cone_margin, impact
-from semiquad.walk.reconfiguration import plan_reconfiguration
 
 MU = 0.6
 

@@ -1,4 +1,4 @@
-"""The double-support controller's compiled command (semiquad.walk.ds_command, issue 15) equals the
+"""The double-support controller's compiled command (semiquad.walk.double_support.command, issue 15) equals the
 command as it was (tests/_ds_command_reference.py: numpy reference and error, the compiled
 distribution, the numpy torque-limited distribution) on the states of a real walk and around them."""
 
@@ -12,10 +12,10 @@ import pytest
 from _ds_command_reference import reference_command
 
 from semiquad.walk import design_walk
-from semiquad.walk.double_support import DoubleSupportController
-from semiquad.walk.ds_command import CompiledCommand
-from semiquad.walk.ds_kernel import kernel
-from semiquad.walk.force_distribution import distribute
+from semiquad.walk.double_support.command import CompiledCommand
+from semiquad.walk.double_support.controller import DoubleSupportController
+from semiquad.walk.double_support.force_distribution import distribute
+from semiquad.walk.double_support.kernel import kernel
 
 SAME = 1e-12  # the same arithmetic but the reference's 3 x 4 by 4 x 7 product (BLAS's order there)
 FACTORIZATIONS = 1e-9  # the torque-limited branch: Householder QR in C against LAPACK's in numpy

@@ -8,17 +8,17 @@ import pytest
 
 from semiquad.model.floating import floating_from_pinned
 from semiquad.walk import design_walk
-from semiquad.walk.closed_chain import (
+from semiquad.walk.cycle import holdable_start
+from semiquad.walk.double_support.closed_chain import (
     DoubleSupportError,
     feet_positions,
     project_to_chain,
     project_to_chain_batch,
 )
-from semiquad.walk.cycle import holdable_start
-from semiquad.walk.feasible_reference import lead_in_basis, plan_feasible_reconfiguration
-from semiquad.walk.force_distribution import distribute, feasible_acceleration
-from semiquad.walk.lead_in import LeadInConstraints, margins
-from semiquad.walk.reconfiguration import phi, straight_path, time_law
+from semiquad.walk.double_support.feasible_reference import lead_in_basis, plan_feasible_reconfiguration
+from semiquad.walk.double_support.force_distribution import distribute, feasible_acceleration
+from semiquad.walk.double_support.lead_in import LeadInConstraints, margins
+from semiquad.walk.double_support.reconfiguration import phi, straight_path, time_law
 from semiquad.walk.simulate import walk_from
 
 T, SAMPLES, LEAD, ORDER, MARGIN, CLEARANCE = 4.5, 91, 1.5, 4, 0.1, 0.005
@@ -161,7 +161,7 @@ def test_a_landing_load_the_dynamics_cannot_give_is_refused(touchdown):
 def test_a_singular_projection_or_bad_margin_is_a_double_support_diagnosis(touchdown, monkeypatch):
     """Linear algebra that fails inside the planner (a singular feet Jacobian) reaches the caller as
     DoubleSupportError, the walk's diagnosis, never as numpy's LinAlgError; a margin of 0 is refused."""
-    import semiquad.walk.lead_in as lead_in
+    import semiquad.walk.double_support.lead_in as lead_in
 
     plan, X0, goal = touchdown
     with pytest.raises(DoubleSupportError, match="margin, clearance"):

@@ -9,10 +9,10 @@ from scipy.linalg import solve_continuous_are
 
 from semiquad.model.floating import floating_from_pinned
 from semiquad.walk import design_walk
-from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
 from semiquad.walk.cycle import holdable_start
-from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
-from semiquad.walk.lead_in_tracker import LeadIn, design_lead_in_tracker
+from semiquad.walk.double_support.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.double_support.feasible_reference import plan_feasible_reconfiguration
+from semiquad.walk.double_support.lead_in_tracker import LeadIn, design_lead_in_tracker
 from semiquad.walk.stance import stance_coordinates
 
 

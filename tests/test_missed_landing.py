@@ -1,14 +1,14 @@
-"""A swing foot that turns back just above the ground is seen, and reaches down (semiquad.walk.missed_landing)."""
+"""A swing foot that turns back just above the ground is seen, and reaches down (semiquad.estimation.missed_landing)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-import semiquad.walk.missed_landing as ml
+import semiquad.estimation.missed_landing as ml
 from semiquad.control.transverse import coordinates, feedback_transform
+from semiquad.estimation.missed_landing import LandingReach, MissedLanding, MissedLandingError
 from semiquad.walk import design_walk
-from semiquad.walk.missed_landing import LandingReach, MissedLanding, MissedLandingError
 
 
 @pytest.fixture(scope="module")

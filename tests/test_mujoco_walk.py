@@ -97,7 +97,7 @@ def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
     length within 1 mm of the gait's, every torque within the motors' limits, every step's statistics
     recorded (they were those of the next step's first sample before), and no joint below the ground.
     Every landed foot is down when the lead-in ends: no double support extends it
-    (:class:`semiquad.walk.lead_in_tracker.LeadIn`)."""
+    (:class:`semiquad.walk.double_support.lead_in_tracker.LeadIn`)."""
     res = walk_mujoco(plan, 20)
     assert res.status == "ok", res.reason
     assert len(res.steps) == 20
@@ -181,12 +181,12 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
 
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
     """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay, the shipped defaults (the controller
-    reads the state estimate, :mod:`semiquad.walk.state_estimator`): 20 steps 'ok'; the steady step
+    reads the state estimate, :mod:`semiquad.estimation.state_estimator`): 20 steps 'ok'; the steady step
     length (the mean over steps 3-20) within 1 mm of the gait's, every step within 1.5 mm, 2.5 mm where
     the foot reached for the ground or followed a step that did
-    (:class:`semiquad.walk.missed_landing.MissedLanding`). Measured over 4 seeds: 'ok', steps within
+    (:class:`semiquad.estimation.missed_landing.MissedLanding`). Measured over 4 seeds: 'ok', steps within
     0.52-0.92 mm, steady 0.25-0.31 mm. On the raw sensors (``estimate=False``, with the unbiased
-    dtheta^2 of :mod:`semiquad.walk.noisy_speed` and the reach) over 8 seeds: 'ok', 0.71-0.96 mm
+    dtheta^2 of :mod:`semiquad.estimation.noisy_speed` and the reach) over 8 seeds: 'ok', 0.71-0.96 mm
     (``scripts/missed_landings.py``); before those two, a foot that turned just above the ground three
     times stopped the walk (step 19 of seed 3 here, of seed 0 in CI).
     Without the lead-in tracker (``lead_in=0``) and with session 7's 5 mm of double-support

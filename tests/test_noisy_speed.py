@@ -1,12 +1,12 @@
-"""The phase speed fed to the controller from noisy velocities (semiquad.walk.noisy_speed)."""
+"""The phase speed fed to the controller from noisy velocities (semiquad.estimation.noisy_speed)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from semiquad.estimation.noisy_speed import THETA_ROWS, theta_speed_variance, unbiased_speed
 from semiquad.walk import design_walk
-from semiquad.walk.noisy_speed import THETA_ROWS, theta_speed_variance, unbiased_speed
 from semiquad.walk.stance import stance_floats
 
 

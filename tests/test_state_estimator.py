@@ -1,4 +1,4 @@
-"""The model-based state estimator of a walk fed by noisy, delayed sensors (semiquad.walk.state_estimator)."""
+"""The model-based state estimator of a walk fed by noisy, delayed sensors (semiquad.estimation.state_estimator)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from scipy.linalg import solve_discrete_are
 
 from semiquad.engine import walk_mujoco
 from semiquad.engine.start import start_state
+from semiquad.estimation.state_estimator import EstimatorError, StateEstimator
 from semiquad.walk import design_walk
-from semiquad.walk.state_estimator import EstimatorError, StateEstimator
 
 DT = 1e-3
 MODE = "hind"  # the synthetic runs stand on the hind foot

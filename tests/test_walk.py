@@ -14,7 +14,7 @@ from semiquad.walk import (
     simulate_walk,
     stance_coordinates,
 )
-from semiquad.walk.closed_chain import feet_positions, static_normal_forces
+from semiquad.walk.double_support.closed_chain import feet_positions, static_normal_forces
 from semiquad.walk.stance import joint_torques
 
 

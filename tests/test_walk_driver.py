@@ -114,7 +114,7 @@ def test_a_phase_that_fails_ends_the_walk_with_its_status_and_where(plan, monkey
 
 def test_no_double_support_plan_is_a_failed_walk(plan, monkeypatch):
     """The shared planner refuses the touchdown pose: status 'failed', no record, no double support run."""
-    from semiquad.walk.closed_chain import DoubleSupportError
+    from semiquad.walk.double_support.closed_chain import DoubleSupportError
 
     def refuse(*a):
         raise DoubleSupportError("the feet are 5 m apart")

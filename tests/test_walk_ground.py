@@ -8,13 +8,13 @@ import pytest
 from semiquad.model.floating import floating_from_pinned
 from semiquad.walk import design_walk, simulate_walk
 from semiquad.walk.cycle import holdable_start
-from semiquad.walk.double_support import (
+from semiquad.walk.double_support.controller import (
     GROUND_TOLERANCE,
     DoubleSupportController,
     simulate_double_support,
 )
+from semiquad.walk.double_support.reconfiguration import plan_reconfiguration
 from semiquad.walk.impact import impact
-from semiquad.walk.reconfiguration import plan_reconfiguration
 from semiquad.walk.simulate import walk_from
 
 STEPS = 4  # two double supports of each kind (after a front step and after a hind step)

@@ -196,8 +196,8 @@ def mujoco_report(*, steps: int = 10, rate: float = 1000.0, noise: float = 0.0, 
     """The MuJoCo walk's numbers as a JSON-ready dict (:func:`semiquad.engine.walk_mujoco`); lead_in
     None: the engine's default (:data:`semiquad.engine.mujoco_walk.LEAD_IN`); landing_depth [m]: the
     plan's landing aim (:mod:`semiquad.walk.landing`) and its direction ('knee', 'vertical'); observer [1/s]: the single supports' disturbance
-    observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`; 0: none); estimate: the controller
-    is fed :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate (None: with noise)."""
+    observer's bandwidth (:mod:`semiquad.estimation.disturbance_observer`; 0: none); estimate: the controller
+    is fed :class:`~semiquad.estimation.state_estimator.StateEstimator`'s estimate (None: with noise)."""
     from semiquad.engine import walk_mujoco
     from semiquad.engine.mujoco_walk import LEAD_IN
     from semiquad.walk import design_walk

@@ -16,21 +16,22 @@ noise, the feet's contact forces), optionally one sample late. Per phase:
   contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes
   the ground earlier (after a lift-off from a double support it leaves the ground slowly) is not a
   touchdown. A foot that turns back just above the ground rocks back with the orbit and comes
-  again; at its second miss it reaches down (:class:`semiquad.walk.missed_landing.MissedLanding`).
-* double support: :class:`semiquad.walk.double_support.DoubleSupportController` on the plan that
+  again; at its second miss it reaches down (:class:`semiquad.estimation.missed_landing.MissedLanding`).
+* double support: :class:`semiquad.walk.double_support.controller.DoubleSupportController` on the plan that
   :func:`semiquad.walk.phases.plan_double_support` makes for every plant from the measured touchdown
   pose to :func:`semiquad.walk.cycle.holdable_start` of the next step on the measured feet, for
   ``ds_duration + ds_settle`` (the plan's), its first ``lead_in`` seconds (longer while the landed
-  foot is off the ground) under :class:`semiquad.walk.lead_in_tracker.LeadIn`; then the next single
+  foot is off the ground) under :class:`semiquad.walk.double_support.lead_in_tracker.LeadIn`; then the next single
   support, its swing foot still down until its contact force vanishes (lift-off, measured).
 
 Statuses: 'fell' (a knee or hip at or below :data:`FALL_HEIGHT`: the ground, as the own model's check;
-the links are lines without knee geometry, and the double-support plans keep every joint ``plan.ds_clearance`` (8 mm) up
-(:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), the stance foot off the ground for
-more than :data:`AIRBORNE_TIME`, or no touchdown within 3 nominal single-support times), 'slipped' (a
-supporting foot slid more than :data:`SLIP_LIMIT`: its centre's move less what its sphere's rolling
-gives, :meth:`MujocoPlant.slide`), 'diverged' (MuJoCo unstable, or a speed over 1e3), 'failed' (no
-double-support plan from the touchdown pose), 'cancelled' (:mod:`semiquad.status`).
+the links are lines without knee geometry, and the double-support plans keep every joint
+``plan.ds_clearance`` (8 mm) up, :mod:`semiquad.walk.double_support.feasible_reference`), the stance
+foot off the ground for more than :data:`AIRBORNE_TIME`, or no touchdown within 3 nominal
+single-support times), 'slipped' (a supporting foot slid more than :data:`SLIP_LIMIT`: its centre's
+move less what its sphere's rolling gives, :meth:`MujocoPlant.slide`), 'diverged' (MuJoCo unstable, or
+a speed over 1e3), 'failed' (no double-support plan from the touchdown pose), 'cancelled'
+(:mod:`semiquad.status`).
 
 Units: t [s], lengths [m], angles [rad], forces [N], torques [N m], impulses [N s].
 """
@@ -48,21 +49,21 @@ from semiquad.engine.mujoco_plant import EngineError, Measurement, MujocoPlant
 from semiquad.engine.records import PUSH_DURATION, Push
 from semiquad.engine.sensing import Sensors
 from semiquad.engine.start import start_state
+from semiquad.estimation.disturbance_observer import SupportObserver
+from semiquad.estimation.missed_landing import MissedLanding
+from semiquad.estimation.noisy_speed import theta_speed_variance, unbiased_speed
+from semiquad.estimation.state_estimator import StateEstimator
 from semiquad.model.floating import Contact
 from semiquad.model.mjcf_floating import ContactSettings
 from semiquad.model.params import RobotParams
 from semiquad.progress import Progress, cancelled
-from semiquad.walk.disturbance_observer import SupportObserver
-from semiquad.walk.double_support import DoubleSupportController
+from semiquad.walk.double_support.controller import DoubleSupportController
+from semiquad.walk.double_support.lead_in_tracker import LeadIn
 from semiquad.walk.driver import run_walk
-from semiquad.walk.lead_in_tracker import LeadIn
-from semiquad.walk.missed_landing import MissedLanding
-from semiquad.walk.noisy_speed import theta_speed_variance, unbiased_speed
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.plant import Impact, Landing, PhaseEnd, Segment, StepContext
 from semiquad.walk.records import StepStats, WalkResult
 from semiquad.walk.stance import joint_torques, stance_floats
-from semiquad.walk.state_estimator import StateEstimator
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +72,8 @@ F_OFF = 0.05  # [N]: and has lifted off below this one
 FALL_HEIGHT = 0.0  # [m]: a knee or hip this low has reached the ground
 AIRBORNE_TIME = 0.02  # [s]: the stance foot unloaded this long has left the ground
 SLIP_LIMIT = 0.005  # [m]: a supporting foot that slides this far has slipped
-LEAD_IN = 0.1  # [s]: the first part of each double support run by the lead-in tracker (semiquad.walk.lead_in_tracker)
+# [s]: the first part of each double support run by the lead-in tracker (semiquad.walk.double_support.lead_in_tracker)
+LEAD_IN = 0.1
 LEAD_IN_MOST = 1.2  # [s]: and how long it may run while the landed foot is off the ground (LeadIn)
 MAX_SPEED = 1e3
 
@@ -98,7 +100,7 @@ class MujocoWalkPlant:
                  velocity_noise: float, delay: bool, estimate: bool, lead_in: float, unbias: bool, observer: float,
                  push: Push | None, record_dt: float):
         self.plan, self.plant, self.dt = plan, plant, dt
-        self.observer = SupportObserver(observer, dt)  # semiquad.walk.disturbance_observer
+        self.observer = SupportObserver(observer, dt)  # semiquad.estimation.disturbance_observer
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
         self.push = push
@@ -207,7 +209,7 @@ class MujocoWalkPlant:
             dqf = unbiased_speed(dq, self.speed_var, orb.cs.dq_dtheta(q[0])) if self.speed_var else dq  # noisy_speed
             qa, dqa = (np.array(q), np.array(dqf)) if aim is None else aim.shift(q, dqf)
             Fy = (float(meas.F_hind[1]), float(meas.F_front[1]))
-            if self.lifted and phase.last:  # semiquad.walk.missed_landing
+            if self.lifted and phase.last:  # semiquad.estimation.missed_landing
                 self.miss = self.miss or MissedLanding(p.gait.segments[k], orb)
                 qa, dqa = self.miss.shift(t, q, dq, qa, dqa, touching=Fy[self.wi] > F_OFF)
             u, _, x, tau = law.evaluate(0.0, qa, dqa)  # compiled, one state
@@ -323,13 +325,13 @@ def walk_mujoco(
             [rad/s, m/s] (None: 10 * noise, what differentiating filtered encoders would give).
         delay: the controller sees the previous sample's measurement (one-sample delay).
         unbias_speed: the single-support controller takes the velocity noise's variance off dtheta^2
-            (:mod:`semiquad.walk.noisy_speed`); None: unless it reads the state estimate or the plan
+            (:mod:`semiquad.estimation.noisy_speed`); None: unless it reads the state estimate or the plan
             aims its landings (with the aim it made the walk slip at noise 3e-4, docs/mujoco.md).
-        estimate: feed the controller the :class:`~semiquad.walk.state_estimator.StateEstimator`'s
+        estimate: feed the controller the :class:`~semiquad.estimation.state_estimator.StateEstimator`'s
             estimate of X, dX (told the noise levels; the delay compensated) instead of the
             measurement; None: when the sensors are noisy (noise or velocity_noise > 0).
         observer: bandwidth [1/s] of the single supports' disturbance observer
-            (:mod:`semiquad.walk.disturbance_observer`: the torque that cancels the y'' the model
+            (:mod:`semiquad.estimation.disturbance_observer`: the torque that cancels the y'' the model
             leaves on a mismatched robot, estimated from the velocities the controller reads); 0: none.
         seed: seeds the noise.
         robot_mismatch: the plant's robot when it is not the controller's (``plan.robot.params``).

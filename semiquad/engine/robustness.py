@@ -161,9 +161,9 @@ def robustness(
 
     ``landing_depth`` [m]: the walk's landing aim (:mod:`semiquad.walk.landing`; 0: the gait's
     touchdown), ``landing_direction`` its direction ('knee', 'vertical'). ``observer`` [1/s]: the
-    single supports' disturbance observer's bandwidth (:mod:`semiquad.walk.disturbance_observer`;
+    single supports' disturbance observer's bandwidth (:mod:`semiquad.estimation.disturbance_observer`;
     0: none); ``estimate``: the controller is fed the
-    :class:`~semiquad.walk.state_estimator.StateEstimator`'s estimate (None: with noise).
+    :class:`~semiquad.estimation.state_estimator.StateEstimator`'s estimate (None: with noise).
     ``progress(fraction, message)`` as samples finish; ``cancel`` stops submitting and returns what
     finished (``complete`` False).
 

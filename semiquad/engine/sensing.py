@@ -2,7 +2,7 @@
 
 :class:`Sensors` takes the measurement (:meth:`MujocoPlant.measure`: X, dX with optional white
 noise, the feet's contact forces), hands the controller the previous sample's with ``delay``, and
-with a :class:`~semiquad.walk.state_estimator.StateEstimator` replaces X, dX by its estimate (the
+with a :class:`~semiquad.estimation.state_estimator.StateEstimator` replaces X, dX by its estimate (the
 delay compensated by the model). The contact forces are passed on as measured.
 
 Units: t [s], lengths [m], angles [rad], torques [N m].
@@ -14,9 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.engine.mujoco_plant import Measurement, MujocoPlant
+from semiquad.estimation.state_estimator import StateEstimator
 from semiquad.model.floating import Contact
 from semiquad.walk.landing import AimDirection
-from semiquad.walk.state_estimator import StateEstimator
 
 NOISY_LANDING_DEPTH = 1e-3  # [m]: the landing aim the CLI designs a walk on noisy sensors with (the estimate on)
 # straight down: measured at noise 1e-3 rad with the estimate, 20 steps on 9 of 12 seeds (the knee aim:

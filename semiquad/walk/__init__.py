@@ -3,9 +3,9 @@
 Read in this order (each module imports only the ones before it):
 
 - :mod:`~semiquad.walk.stance`: the stance chain's pinned coordinates (eq. 29) for either foot.
-- :mod:`~semiquad.walk.impact`: rigid impact at touchdown; :mod:`~semiquad.walk.double_support`: the
-  closed-chain double support (:mod:`~semiquad.walk.force_distribution`: its reactions and torques,
-  the cone QP on DAQP; :mod:`~semiquad.walk.ds_kernel`: the same control step compiled).
+- :mod:`~semiquad.walk.impact`: rigid impact at touchdown; :mod:`~semiquad.walk.double_support.controller`: the
+  closed-chain double support (:mod:`~semiquad.walk.double_support.force_distribution`: its reactions and torques,
+  the cone QP on DAQP; :mod:`~semiquad.walk.double_support.kernel`: the same control step compiled).
 - :mod:`~semiquad.walk.contact_solve`: the compiled one-state contact solve of the inner loops.
 - :mod:`~semiquad.walk.cycle`: the gait cycle (steps, stances, orbits, start poses).
 - :mod:`~semiquad.walk.hybrid_controller`: one transverse controller for the whole cycle (the

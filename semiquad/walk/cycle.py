@@ -23,7 +23,7 @@ from semiquad.model.floating import FloatingModel
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import GaitResult
 from semiquad.vhc.orbit import Orbit, periodic_orbit
-from semiquad.walk.closed_chain import com_x, floating_from_points
+from semiquad.walk.double_support.closed_chain import com_x, floating_from_points
 from semiquad.walk.stance import Stance, on_branch, pose_from_stance, stance_coordinates
 
 

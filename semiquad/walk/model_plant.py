@@ -8,7 +8,7 @@ Each phase runs the model (eqs. 23-24) the way it is exact:
 * touchdown and impact: the pose projected onto the closed chain with both feet on the ground (where
   the segment set the foot down a little above it), then the rigid impact map
   (:func:`semiquad.walk.impact.impact`);
-* double support: :func:`semiquad.walk.double_support.simulate_double_support` at a 4 ms control
+* double support: :func:`semiquad.walk.double_support.controller.simulate_double_support` at a 4 ms control
   period; a foot's reaction that leaves its friction cone there (margin below
   :data:`CONE_TOLERANCE`) ends the walk as 'slipped', since a real foot would slide.
 
@@ -27,8 +27,8 @@ from numpy.typing import NDArray
 
 from semiquad.control.transverse import coordinates
 from semiquad.status import Status
-from semiquad.walk.closed_chain import DoubleSupportError, project_to_chain
-from semiquad.walk.double_support import DoubleSupportController, simulate_double_support
+from semiquad.walk.double_support.closed_chain import DoubleSupportError, project_to_chain
+from semiquad.walk.double_support.controller import DoubleSupportController, simulate_double_support
 from semiquad.walk.impact import impact
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.plant import Impact, Landing, PhaseEnd, Segment, StepContext

@@ -12,7 +12,7 @@ in a plant's loop.
 The double support's plan is made here, once for every plant
 (:func:`plan_double_support`): the next step's start pose placed on the measured feet
 (:func:`semiquad.walk.cycle.holdable_start`) and a reference the feet can carry that keeps the
-joints off the ground (:func:`semiquad.walk.double_support.plan_feasible_reconfiguration`).
+joints off the ground (:func:`semiquad.walk.double_support.controller.plan_feasible_reconfiguration`).
 
 Units: t [s], lengths [m], angles [rad].
 """
@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from semiquad.walk.closed_chain import DoubleSupportError
 from semiquad.walk.cycle import WalkError, holdable_start
-from semiquad.walk.feasible_reference import plan_feasible_reconfiguration
+from semiquad.walk.double_support.closed_chain import DoubleSupportError
+from semiquad.walk.double_support.feasible_reference import plan_feasible_reconfiguration
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.plant import DoubleSupportPlan, PhaseEnd, Plant, Segment, StepContext
 

@@ -48,14 +48,14 @@ class WalkPlan:
         hybrid: the hybrid design of the whole cycle (``controller='hybrid'``), else None.
         ds_duration: planned double-support duration [s]; ds_settle: its settling time [s];
             ds_margin: the force margin its controller keeps [N]; ds_clearance: how far above the
-            ground its plan keeps every joint [m] (:func:`semiquad.walk.feasible_reference.
+            ground its plan keeps every joint [m] (:func:`semiquad.walk.double_support.feasible_reference.
             plan_feasible_reconfiguration`); held_liftoff: the swing foot stays
             held until its normal force would turn negative; impact_model: 'rigid' or 'stop'.
         landing_depth: how far below the ground each step's last segment aims its swing foot [m]
             (:mod:`semiquad.walk.landing`; 0: the gait's own grazing touchdown); landing_direction:
             'knee' (the swing knee alone) or 'vertical' (hip and knee, the foot straight down).
         ds_warm_starts: per gait step, lead-in coefficients the double-support plans before it start
-            from (:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration`); empty by
+            from (:func:`semiquad.walk.double_support.feasible_reference.plan_feasible_reconfiguration`); empty by
             default. Walks copy it and never write it back (``simulate_walk(warm_starts=)``).
     """
 

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.status import Status
-from semiquad.walk.reconfiguration import ReconfigurationPlan
+from semiquad.walk.double_support.reconfiguration import ReconfigurationPlan
 from semiquad.walk.stance import Stance
 
 

@@ -134,14 +134,14 @@ def simulate_walk(
         sample_dt: spacing of the single-support samples in the time series [s] (double support is
             sampled at its control period, 4 ms).
         warm_starts: per gait step, the double-support plans' lead-in coefficients to start from
-            (:func:`~semiquad.walk.feasible_reference.plan_feasible_reconfiguration`), updated in
+            (:func:`~semiquad.walk.double_support.feasible_reference.plan_feasible_reconfiguration`), updated in
             place as the walk plans; None: a copy of ``plan.ds_warm_starts``, left as it was. A walk
             therefore depends only on its arguments (SLSQP's answer depends on where it starts: a
             walk that wrote its plans back into the plan changed every later walk of it). Pass one
             dict to several walks to keep their plans warm.
         saturate: the motors are limited to the robot file's tau_max, as MuJoCo's are (default):
             the double support's force distribution keeps its torques within them
-            (:func:`~semiquad.walk.force_distribution.distribute`), and the single support's are
+            (:func:`~semiquad.walk.double_support.force_distribution.distribute`), and the single support's are
             clipped. ``False``: unlimited motors (the shipped double support then asks 20.77 N m
             of a 20 N m motor after a hind-stance step, ``StepRecord.max_torque``).
         progress: ``progress(fraction, message)`` as each step starts (:mod:`semiquad.progress`).

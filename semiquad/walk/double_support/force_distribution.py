@@ -1,4 +1,4 @@
-"""Ground reactions and torques of the double support (DS1 of :mod:`semiquad.walk.double_support`).
+"""Ground reactions and torques of the double support (DS1 of :mod:`semiquad.walk.double_support.controller`).
 
 The commanded acceleration is projected onto the constraint (ddX = ddX_p + Z a, J Z = 0,
 J ddX_p = -dJ dX; a (3,) nearest ddX_c in the M metric). The unactuated rows of (DS1) fix F up to
@@ -10,7 +10,7 @@ least tracking, in the M metric, to keep them there; it is solved by DAQP (a dua
 solver, exact at its optimum like the enumeration of active sets it replaces: the same answers to
 ~1e-9, ``tests/test_double_support.py``).
 
-Linear algebra for one state (numpy; the same steps in C in :mod:`semiquad.walk.ds_kernel`, used
+Linear algebra for one state (numpy; the same steps in C in :mod:`semiquad.walk.double_support.kernel`, used
 when compiled, the torque-limited branch too): M, h, J and dJ dX from one compiled call
 (:meth:`~semiquad.model.floating.FloatingModel.step_terms`); Z and the minimum-norm ddX_p from one
 complete QR of J^T, n and the minimum-norm F_0 from one of J_b (LAPACK called directly: the
@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.ds_kernel import kernel
+from semiquad.walk.double_support.kernel import kernel
 
 
 class DoubleSupportCommand(NamedTuple):
@@ -159,7 +159,7 @@ def distribute(
 
     Returns the command (torques, reactions, margins) and the acceleration it produces (7,).
     With ``compiled`` (default) the linear algebra runs in the compiled kernel of
-    :mod:`semiquad.walk.ds_kernel` where one is available; else, or with ``compiled=False``, numpy.
+    :mod:`semiquad.walk.double_support.kernel` where one is available; else, or with ``compiled=False``, numpy.
 
     ``tau_max`` (4,) [N m]: the motors' limits. The torque is affine in (a, z),
     u = u_0 + U_a a + u_z z, so |u_i| <= tau_max_i are 8 more linear rows: the internal force is

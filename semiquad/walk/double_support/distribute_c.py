@@ -1,13 +1,13 @@
-"""The C source of the double support's force distribution and RK4 step (compiled by :mod:`semiquad.walk.ds_kernel`).
+"""The C source of the double support's force distribution and RK4 step (compiled by :mod:`~.kernel`).
 
 * ``sq_ds_distribute``: M, h, J, dJ dX from the model's compiled ``sq_step_terms``; Householder QR
   of J^T (Z, the minimum-norm ddX_p) and of J_b (n, the minimum-norm F_0); a_c nearest ddX_c in the
   M metric; the max-min internal force (the same candidates, in the same order as
-  :func:`semiquad.walk.force_distribution.maxmin_lines`). It leaves the QP data (W, x_c, C, d) of the
+  :func:`semiquad.walk.double_support.force_distribution.maxmin_lines`). It leaves the QP data (W, x_c, C, d) of the
   cone rows in ``qp`` and the unlimited (a_c, z) in the workspace, for the QP
-  (:func:`~semiquad.walk.force_distribution.cone_qp`, in Python) and the torque-limited branch
-  (:mod:`semiquad.walk.ds_command_c`); ``sq_ds_finish`` forms u, F and ddX from (a, z);
-  ``sq_ds_margins``: the cone margins of many states, never relaxed (:mod:`semiquad.walk.lead_in`);
+  (:func:`~semiquad.walk.double_support.force_distribution.cone_qp`, in Python) and the torque-limited branch
+  (:mod:`semiquad.walk.double_support.command_c`); ``sq_ds_finish`` forms u, F and ddX from (a, z);
+  ``sq_ds_margins``: the cone margins of many states, never relaxed (:mod:`semiquad.walk.double_support.lead_in`);
 * ``sq_ds_rk4``: one classical RK4 step of the plant with both feet held under a held torque,
   through the model's compiled ``sq_contact_solve``, and the first stage's reactions.
 

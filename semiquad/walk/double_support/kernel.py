@@ -1,14 +1,15 @@
 """The double support's control step in C: the controller's command, the force distribution, the RK4 step.
 
-:func:`semiquad.walk.force_distribution.distribute` costs ~40 numpy calls per control step and the
-RK4 step of :func:`semiquad.walk.double_support.simulate_double_support` four contact solves and a
+:func:`semiquad.walk.double_support.force_distribution.distribute` costs ~40 numpy calls per control step and the
+RK4 step of :func:`semiquad.walk.double_support.controller.simulate_double_support` four contact solves and a
 dozen array operations; at 1226 control steps a gait step, that per-call overhead is most of the
 walk's time (issue 14). This module compiles the same arithmetic once, as C (the system's compiler,
 cached and hash-verified like :mod:`semiquad.model.compiled`): the distribution (QR factorizations,
-max-min internal force, QP data) and the RK4 step of :mod:`semiquad.walk.ds_distribute_c`, and the
+max-min internal force, QP data) and the RK4 step of :mod:`semiquad.walk.double_support.distribute_c`, and the
 whole command of a controller (reference, tracking error, distribution, torque limits) of
-:mod:`semiquad.walk.ds_command_c`, bound by :mod:`semiquad.walk.ds_command`. The QP, where the cone
-margin falls short, is solved by DAQP in Python (:func:`~semiquad.walk.force_distribution.cone_qp`).
+:mod:`semiquad.walk.double_support.command_c`, bound by :mod:`semiquad.walk.double_support.command`.
+The QP, where the cone
+margin falls short, is solved by DAQP in Python (:func:`~semiquad.walk.double_support.force_distribution.cone_qp`).
 
 The model's functions are called through its own compiled library's symbols, so this source is
 small and needs no sympy. :func:`kernel` returns None without a compiler (or model library); the
@@ -32,8 +33,8 @@ from semiquad.errors import CodegenError
 from semiquad.model.cache import private_cache_dir, read_verified, write_verified
 from semiquad.model.compiled import CompiledModel, build_shared_object, compiler
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.ds_command_c import COMMAND_C, QP
-from semiquad.walk.ds_distribute_c import DISTRIBUTE_C
+from semiquad.walk.double_support.command_c import COMMAND_C, QP
+from semiquad.walk.double_support.distribute_c import DISTRIBUTE_C
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ class DSKernel:
 
     def __init__(self, model: FloatingModel, lib_model: CompiledModel, path):
         self._model_lib = ctypes.CDLL(str(lib_model.path))  # the model's symbols, by their C names
-        self.lib = ctypes.CDLL(str(path))  # the kernel's library (its command: semiquad.walk.ds_command)
+        self.lib = ctypes.CDLL(str(path))  # the kernel's library (its command: semiquad.walk.double_support.command)
         self.terms = ctypes.cast(self._model_lib.sq_step_terms, ctypes.c_void_p)
         self._solve = ctypes.cast(self._model_lib.sq_contact_solve, ctypes.c_void_p)
         lay = lib_model.layout
@@ -65,7 +66,7 @@ class DSKernel:
         self._margins = self.lib.sq_ds_margins
         self._limited = self.lib.sq_ds_limited
         self._rk4.restype = ctypes.c_int
-        # the compiled command's entry points (semiquad.walk.ds_command), typed once for every controller
+        # the compiled command's entry points (semiquad.walk.double_support.command), typed once for every controller
         self.command = self.lib.sq_ds_command
         self.command.restype = ctypes.c_int
         self.command_qp = self.lib.sq_ds_command_qp

@@ -1,12 +1,12 @@
 """The double-support controller's whole command in one compiled call (issue 15).
 
-:meth:`~semiquad.walk.double_support.DoubleSupportController.command` at 1 kHz spent ~28 us a
+:meth:`~semiquad.walk.double_support.controller.DoubleSupportController.command` at 1 kHz spent ~28 us a
 sample, most of it in the numpy and call overhead around the compiled distribution: the
-reference's evaluation (:meth:`~semiquad.walk.reconfiguration.ReconfigurationPlan.reference`), the
+reference's evaluation (:meth:`~semiquad.walk.double_support.reconfiguration.ReconfigurationPlan.reference`), the
 tracking error and commanded acceleration, the argument copies and, in the torque-limited branch,
 the whole numpy distribution. :class:`CompiledCommand` holds one controller's constants (gains,
-limits, the plan's spline) in one array and runs the C of :mod:`semiquad.walk.ds_command_c`: one
-call per sample, two more where the QP (DAQP, :func:`~semiquad.walk.force_distribution.cone_qp`)
+limits, the plan's spline) in one array and runs the C of :mod:`semiquad.walk.double_support.command_c`: one
+call per sample, two more where the QP (DAQP, :func:`~semiquad.walk.double_support.force_distribution.cone_qp`)
 runs. The same arithmetic as ``DoubleSupportController.command_at(plan.reference(t), X, dX)``
 except the reference's 3 x 4 by 4 x 7 product (BLAS's order of summation there, the plain one
 here: round-off) and the torque-limited branch (the numpy one's LAPACK factorizations there, the
@@ -23,10 +23,10 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.walk.ds_command_c import CFG, QP, S
-from semiquad.walk.ds_kernel import DSKernel, qp_data
-from semiquad.walk.force_distribution import DoubleSupportCommand, cone_qp
-from semiquad.walk.reconfiguration import ReconfigurationPlan
+from semiquad.walk.double_support.command_c import CFG, QP, S
+from semiquad.walk.double_support.force_distribution import DoubleSupportCommand, cone_qp
+from semiquad.walk.double_support.kernel import DSKernel, qp_data
+from semiquad.walk.double_support.reconfiguration import ReconfigurationPlan
 
 _X, _DX, _T, _OUT, _A, _QP = S["X"], S["DX"], S["T"], S["OUT"], S["A"], S["QP"]
 
@@ -35,7 +35,7 @@ def controller_constants(
     kern: DSKernel, plan: ReconfigurationPlan, kp: float, kd: float, mu: float, margin: float,
     tau_max: NDArray[np.float64] | None,
 ) -> NDArray[np.float64]:
-    """The C command's constants of one controller (layout CFG of :mod:`semiquad.walk.ds_command_c`)."""
+    """The C command's constants of one controller (layout CFG of :mod:`semiquad.walk.double_support.command_c`)."""
     knots, coeffs = plan.spline_pieces()
     n = len(knots)
     cfg = np.zeros(CFG["KNOTS"] + n + coeffs.size)

@@ -45,13 +45,13 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
 from semiquad.walk.contact_solve import contact_solve
-from semiquad.walk.ds_command import CompiledCommand
-from semiquad.walk.ds_kernel import kernel
-from semiquad.walk.force_distribution import DoubleSupportCommand, distribute
+from semiquad.walk.double_support.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.double_support.command import CompiledCommand
+from semiquad.walk.double_support.force_distribution import DoubleSupportCommand, distribute
+from semiquad.walk.double_support.kernel import kernel
+from semiquad.walk.double_support.reconfiguration import ReconfigurationPlan
 from semiquad.walk.impact import cone_margin
-from semiquad.walk.reconfiguration import ReconfigurationPlan
 
 TWO_PI = 2 * math.pi
 GROUND_TOLERANCE = 1e-3  # [m]: how far a joint point (feet excluded) may go below the ground
@@ -83,7 +83,7 @@ class DoubleSupportController:
     def command(self, t: float, X: npt.ArrayLike, dX: npt.ArrayLike) -> DoubleSupportCommand:
         """Torques and predicted reactions at (t, X, dX) (eq. DS1).
 
-        With ``compiled`` and a kernel, one C call (:class:`~semiquad.walk.ds_command.CompiledCommand`:
+        With ``compiled`` and a kernel, one C call (:class:`~semiquad.walk.double_support.command.CompiledCommand`:
         ``command_at(plan.reference(t), X, dX)`` to round-off); else that numpy composition.
         """
         fast = self._compiled_command
@@ -164,7 +164,7 @@ def simulate_double_support(
     The torque is held over each control period dt [s] (zero-order hold) and the plant integrated
     by classical RK4 within it; the run lasts the plan's duration plus ``settle`` [s]. A step where
     the plant's reaction leaves the cone (margin < 0) is recorded, not stopped. With ``compiled``
-    (default) each RK4 step runs in the compiled kernel of :mod:`semiquad.walk.ds_kernel` where one
+    (default) each RK4 step runs in the compiled kernel of :mod:`semiquad.walk.double_support.kernel` where one
     is available (the same arithmetic), else in numpy.
 
     Lift-off: the shipped gait's end poses hold the centre of mass a few mm outside the feet, so the

@@ -18,13 +18,13 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import (
+from semiquad.walk.double_support.closed_chain import (
     DoubleSupportError,
     feet_positions,
     project_to_chain,
     wrap_angles,
 )
-from semiquad.walk.force_distribution import feasible_acceleration
+from semiquad.walk.double_support.force_distribution import feasible_acceleration
 
 
 @dataclass(frozen=True, eq=False)

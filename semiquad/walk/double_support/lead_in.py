@@ -1,18 +1,18 @@
 """The constraints of the double support's lead-in and their Jacobian, for all samples at once.
 
-:func:`semiquad.walk.feasible_reference.plan_feasible_reconfiguration` asks, for coefficients c (5 K),
+:func:`semiquad.walk.double_support.feasible_reference.plan_feasible_reconfiguration` asks, for coefficients c (5 K),
 that the reference X_k = proj(G_k(c)), G_k = base_k + [0, 0, sum_j c_ij b_j(t_k)] (k = 1 .. N - 2,
 the end poses fixed), splined in t (clamped: dX = D1 X, ddX = D2 X, D1 and D2 (N, N) fixed by the
 knots), keeps both feet's cone margins and every joint's height g(c) >= 0 at every sample. Finite
 differences of g cost 5 K + 1 evaluations of N projections and N force distributions each; here
 (all exact to rounding or to a local second-order finite difference, ``tests/test_feasible_reference.py``):
 
-* proj: the Gauss-Newton iteration of :func:`~semiquad.walk.closed_chain.project_to_chain` on all
-  samples at once (:func:`~semiquad.walk.closed_chain.project_to_chain_batch`), carrying its
+* proj: the Gauss-Newton iteration of :func:`~semiquad.walk.double_support.closed_chain.project_to_chain` on all
+  samples at once (:func:`~semiquad.walk.double_support.closed_chain.project_to_chain_batch`), carrying its
   tangents dX_k/dG_k along the five joint angles (forward mode through every step);
 * dX_k/dc_ij = (dX_k/dG_k)[:, 2 + i] b_j(t_k); the spline's D1, D2 carry it to dX, ddX;
 * the heights' rows are the joint Jacobians; the cone margins m_k(X, dX, ddX) (2,) of
-  :func:`~semiquad.walk.force_distribution.distribute` are differentiated per sample in their own 21
+  :func:`~semiquad.walk.double_support.force_distribution.distribute` are differentiated per sample in their own 21
   inputs (central differences: they are piecewise smooth, the kinks where the best internal force
   changes its pair of lines or a tangential force its sign), then chained.
 
@@ -26,9 +26,9 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import DoubleSupportError, project_to_chain_batch
-from semiquad.walk.ds_kernel import kernel
-from semiquad.walk.force_distribution import distribute
+from semiquad.walk.double_support.closed_chain import DoubleSupportError, project_to_chain_batch
+from semiquad.walk.double_support.force_distribution import distribute
+from semiquad.walk.double_support.kernel import kernel
 
 _FD = 1e-6  # relative step of the margins' central differences
 

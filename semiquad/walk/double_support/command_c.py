@@ -1,15 +1,16 @@
-"""The C source of the double-support controller's whole command (compiled by :mod:`semiquad.walk.ds_kernel`).
+"""The C source of the double-support controller's whole command (compiled by :mod:`~.kernel`).
 
-:meth:`semiquad.walk.double_support.DoubleSupportController.command` at one sample, in one call:
+:meth:`semiquad.walk.double_support.controller.DoubleSupportController.command` at one sample, in one call:
 
-* ``sq_ds_reference``: X_r, dX_r, ddX_r of :meth:`semiquad.walk.reconfiguration.ReconfigurationPlan.reference`
+* ``sq_ds_reference``: X_r, dX_r, ddX_r of
+  :meth:`semiquad.walk.double_support.reconfiguration.ReconfigurationPlan.reference`
   (the spline interval of ``bisect.bisect_right``, the same clamps, the rows [d^3, d^2, d, 1],
   [3 d^2, 2 d, 1, 0], [6 d, 2, 0, 0] times the interval's coefficients; after T the goal at rest);
 * ``sq_ds_command``: the tracking error e = X_r - X (angles wrapped by the IEEE remainder, exact like
   ``math.remainder``), ddX_c = ddX_r + K_d (dX_r - dX) + K_p e, the distribution of
-  :mod:`semiquad.walk.ds_distribute_c`, and, where the torque leaves the motors' limits, the
+  :mod:`semiquad.walk.double_support.distribute_c`, and, where the torque leaves the motors' limits, the
   torque-limited branch;
-* ``sq_ds_limited``: ``distribute(tau_max=)`` of :mod:`semiquad.walk.force_distribution` from the
+* ``sq_ds_limited``: ``distribute(tau_max=)`` of :mod:`semiquad.walk.double_support.force_distribution` from the
   distribution's workspace: u = u_0 + U_a a + u_z z, the internal force nearest the unlimited one
   within |u| <= tau_max at a_c (the cone margins' maximum clamped, they are concave in z), else the
   QP's 8 torque rows beside the 4 cone rows;

@@ -2,10 +2,10 @@
 
 A touchdown of the shipped gait lands at rest with the centre of mass a few mm outside the feet
 (behind the hind foot after a front step): the foot that just landed can only push, which tips the
-robot further out, so the double-support plan (:func:`semiquad.walk.feasible_reference.
+robot further out, so the double-support plan (:func:`semiquad.walk.double_support.feasible_reference.
 plan_feasible_reconfiguration`) loads it with almost nothing (its cone margin, 0.1 N) while internal
 motion carries the centre of mass over the old stance foot. In that stretch the closed-chain
-controller (:class:`semiquad.walk.double_support.DoubleSupportController`) has the landed foot at
+controller (:class:`semiquad.walk.double_support.controller.DoubleSupportController`) has the landed foot at
 its force floor, and the rotation about the old stance foot is left open-loop: unstable like an
 inverted pendulum, it grows from small errors (a one-sample measurement delay in MuJoCo,
 docs/mujoco.md).
@@ -45,8 +45,8 @@ from numpy.typing import NDArray
 from scipy.linalg import expm, solve_discrete_are
 
 from semiquad.model.robot import Robot
-from semiquad.walk.closed_chain import DoubleSupportError
-from semiquad.walk.reconfiguration import ReconfigurationPlan
+from semiquad.walk.double_support.closed_chain import DoubleSupportError
+from semiquad.walk.double_support.reconfiguration import ReconfigurationPlan
 from semiquad.walk.stance import Stance, joint_torques, on_branch, stance_coordinates
 
 

@@ -4,7 +4,7 @@ Why (measured, ``tests/test_walk_ground.py``): the shipped gait touches down wit
 d = 9 mm behind the hind foot. With both feet at the same height the angular momentum about the
 hind foot L_h obeys dL_h/dt = m g d + l F_front,y (l the feet's distance), and F_front,y >= 0, so
 a reference that starts at rest and barely moves (the straight path of
-:func:`~semiquad.walk.reconfiguration.plan_reconfiguration`, time law ~ tau^4) cannot be tracked:
+:func:`~semiquad.walk.double_support.reconfiguration.plan_reconfiguration`, time law ~ tau^4) cannot be tracked:
 the controller's cone-keeping QP gives up tracking and the robot turns back about the hind foot
 until the hind knee is 0.12 m below the ground (own model; MuJoCo: it falls). The centre of mass can
 only be brought over the feet by an internal motion that spins the links backwards while it moves
@@ -21,8 +21,8 @@ b_0''(0) > 0) in the five joint angles; c (5, K) solves (SLSQP, from the feasibl
 with ``landing`` the foot that has just landed is asked for a margin ramping from ``margin`` at t = 0
 to ``landing_margin`` at t = ``ramp`` and held after: each foot's row is scaled by its own margin),
 the reactions F those of the reference's own inverse dynamics with the best internal force
-(:func:`~semiquad.walk.force_distribution.distribute`; the vertical ones do not depend on it).
-g and its exact Jacobian come from :mod:`semiquad.walk.lead_in` (all samples at once); SLSQP runs
+(:func:`~semiquad.walk.double_support.force_distribution.distribute`; the vertical ones do not depend on it).
+g and its exact Jacobian come from :mod:`semiquad.walk.double_support.lead_in` (all samples at once); SLSQP runs
 on c / kappa with kappa = (2 1e-4)^-1/2 (the objective's Hessian is then the identity its
 quasi-Newton matrix starts from: 6-25 steps instead of 50-60), and again on c itself if that answer
 is not accepted. The acceptance is checked on the final c at every sample.
@@ -41,10 +41,10 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize
 
 from semiquad.model.floating import FloatingModel
-from semiquad.walk.closed_chain import DoubleSupportError, feet_positions
-from semiquad.walk.force_distribution import feasible_acceleration
-from semiquad.walk.lead_in import LeadInConstraints
-from semiquad.walk.reconfiguration import ReconfigurationPlan, phi, straight_path, time_law
+from semiquad.walk.double_support.closed_chain import DoubleSupportError, feet_positions
+from semiquad.walk.double_support.force_distribution import feasible_acceleration
+from semiquad.walk.double_support.lead_in import LeadInConstraints
+from semiquad.walk.double_support.reconfiguration import ReconfigurationPlan, phi, straight_path, time_law
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +74,7 @@ def _least_violation(
     problem: LeadInConstraints, c0: NDArray[np.float64], s0: float, kappa: float, max_iterations: int
 ) -> NDArray[np.float64]:
     """c of max s - w |c|^2 subject to g(c) >= s, s <= 0 (the least violation first, then the least
-    change), by SLSQP from (c0, s0) with the exact Jacobian of :mod:`semiquad.walk.lead_in`.
+    change), by SLSQP from (c0, s0) with the exact Jacobian of :mod:`semiquad.walk.double_support.lead_in`.
 
     SLSQP sees c / kappa: with kappa = (2 w)^-1/2 the objective's Hessian is the identity its
     quasi-Newton matrix starts from (with kappa = 1 it starts 5000x too stiff and creeps: 60 steps).

@@ -4,7 +4,7 @@
   linearization at several resolutions: the error of P(t) over the WHOLE period (max over the grid of
   ||P - P_ref||_F / ||P_ref||_F against a one-shot reference on a 3200-step grid, checked against
   backward integration at rtol 1e-12) against the solve time; and the same on an exact problem of
-  semiquad.control.riccati_exact (m = 9) against its exact P(t). Each row's ratio is its time over the
+  tests/_riccati_exact.py (m = 9) against its exact P(t). Each row's ratio is its time over the
   backward integration's time at the tightest tolerance, measured in the same run.
 * Both with BLAS pinned to one thread (threadpoolctl) and with the default thread count.
 * Closed-loop simulation of 4 periods from a small offset vs the PD controller (the overhead).
@@ -22,11 +22,11 @@ from semiquad.control.closed_loop import simulate, start_state
 from semiquad.control.controller import TransverseController
 from semiquad.control.pd import ConstraintPD
 from semiquad.control.riccati import solve_backward, solve_one_shot, solve_orthogonal
-from semiquad.control.riccati_exact import exact_family, relative_error
 from semiquad.control.transverse import transverse_linearization
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import thesis_sets
 from semiquad.vhc.orbit import periodic_orbit
+from tests._riccati_exact import exact_family, relative_error
 
 REF_STEPS = 3200
 

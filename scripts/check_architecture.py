@@ -7,7 +7,8 @@ Reads every module of ``semiquad`` and ``studio`` with :mod:`ast` (module-level,
 2. every import points down the thesis's chain: errors/progress < model < vhc < control < walk, with
    synthesis beside walk, then engine (MuJoCo), figures, cli; the library never imports the studio or viser;
 3. no module uses another module's private (``_name``) names, by import or attribute;
-4. no module over 400 lines.
+4. one concept per module: a module over ~500 lines says in its docstring why it is one module
+   (a paragraph starting "One module because"); splitting by size alone is not the aim.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-MAX_LINES = 400
+LONG_MODULE = 500  # lines: a module this long says why it is one module (LONG_REASON in its docstring)
+LONG_REASON = "One module because"
 RANK = {"errors": 0, "progress": 0, "atomic_write": 0, "blas": 0, "inputs": 0, "parallel": 0,
         "model": 1, "vhc": 2, "control": 3, "walk": 4, "synthesis": 4, "estimation": 5, "engine": 6, "figures": 7,
         "cli": 8, "status": 0}
@@ -129,9 +131,12 @@ def violations() -> list[str]:
         # a package's __init__ is imported with any of its modules: count only real modules as edges
         graph[name] = {d for d in deps if d in known and not d.startswith(name + ".")}
         problems += private
-        lines = len(path.read_text(encoding="utf-8").splitlines())
-        if lines > MAX_LINES:
-            problems.append(f"{name} has {lines} lines (at most {MAX_LINES})")
+        text = path.read_text(encoding="utf-8")
+        lines = len(text.splitlines())
+        doc = ast.get_docstring(ast.parse(text)) or ""
+        if lines > LONG_MODULE and LONG_REASON not in doc:
+            problems.append(f"{name} has {lines} lines and its docstring does not say why it is one module "
+                            f"(expected a paragraph starting {LONG_REASON!r} over {LONG_MODULE} lines)")
         if name.startswith("semiquad"):
             for d in deps:
                 if d.split(".")[0] in ("studio", "viser"):

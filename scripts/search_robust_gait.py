@@ -60,7 +60,7 @@ from semiquad.model.symmetry import hind_step_robot
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
 from semiquad.vhc.gait import C1_DEFINITION, C2_DEFINITION, Gait, GaitResult, Segment, compute_gait
 from semiquad.vhc.ideal_tracking import GAP_ABSORBED, ideal_tracking
-from semiquad.vhc.reduced_coefficients import coefficients
+from semiquad.vhc.reduced.coefficients import coefficients
 
 GAP_TOL = GAP_ABSORBED  # [m] landing gap the controller absorbed (MuJoCo, +-0.5 %: <= 3.1 mm walked)
 SHORT_TOL = 2.5e-3  # [rad] switch shortfall it absorbed (up to 2.4 mrad)

@@ -14,12 +14,11 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import InputError, SemiQuadError
 from semiquad.progress import cancelled
 
-
-class ExecutorError(SemiQuadError, ValueError):
-    """An executor that cannot run tasks."""
+#: An executor that cannot run tasks. (the InputError stage's class itself)
+ExecutorError = InputError
 
 
 def pool_context() -> Any:

@@ -33,11 +33,14 @@ def test_private_and_upward_imports_are_found(tmp_path, monkeypatch):
     (tmp_path / "studio").mkdir()
     (pkg / "walk" / "sim.py").write_text("def _secret():\n    pass\n")
     (pkg / "model" / "robot.py").write_text(
-        "from semiquad.walk.sim import _secret\nfrom semiquad.walk import sim\nsim._secret()\n" + "x = 1\n" * 400
+        "from semiquad.walk.sim import _secret\nfrom semiquad.walk import sim\nsim._secret()\n" + "x = 1\n" * 500
     )
     monkeypatch.setattr(arch, "ROOT", tmp_path)
     found = "\n".join(arch.violations())
     assert "imports semiquad.walk.sim._secret" in found
     assert "uses semiquad.walk.sim._secret" in found
     assert "up the chain" in found
-    assert "403 lines" in found
+    assert "503 lines and its docstring does not say why it is one module" in found
+    long = '"""A long one.\n\nOne module because it is one algorithm."""\n' + "x = 1\n" * 600
+    (pkg / "walk" / "long.py").write_text(long)
+    assert "semiquad.walk.long" not in "\n".join(arch.violations())

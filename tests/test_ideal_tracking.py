@@ -16,7 +16,7 @@ from semiquad.synthesis.optimize import com_margin
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.gait import Gait, Segment, compute_gait, thesis_balanced_gait
 from semiquad.vhc.ideal_tracking import ideal_tracking
-from semiquad.vhc.integration import integrate
+from semiquad.vhc.reduced.integration import integrate
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_scaling_every_mass_and_inertia_leaves_the_motion_and_scales_the_torques
 def test_a_shortfall_and_a_missed_landing_agree_with_a_time_integration_of_eq_12(semiquad_robot, nominal):
     """+-0.5 % robots 0 and 2: robot 0's C1 turns before its switching surface, robot 2's C2 turns with
     the swing foot above the ground; both turning points and the foot's height there, by
-    scipy's integration of eq. (12) on the plant (semiquad.vhc.integration)."""
+    scipy's integration of eq. (12) on the plant (semiquad.vhc.reduced.integration)."""
     c1, c2 = nominal.segments[0].constraints, nominal.segments[1].constraints
     plant = _plant(semiquad_robot, 0, 0.005)
     res = ideal_tracking(plant, nominal)
@@ -161,7 +161,7 @@ def test_the_readmes_ideal_figure_numbers(semiquad_robot, nominal):
 def test_a_set_whose_start_the_plant_leaves_backwards_is_reported_as_such(semiquad_robot, nominal):
     """+-10 % robot 0: at C1's start, at rest, eq. (12)'s acceleration on the plant points away from
     C1's end (on the design robot towards it), and the verdict names it instead of a shortfall."""
-    from semiquad.vhc.reduced_coefficients import acceleration
+    from semiquad.vhc.reduced.coefficients import acceleration
 
     c1, th0 = nominal.segments[0].constraints, nominal.segments[0].swing.theta0
     plant = _plant(semiquad_robot, 0, 0.1)

@@ -12,6 +12,7 @@ from semiquad.control.riccati import (
     closed_loop_multipliers,
     solve_backward,
     solve_one_shot,
+    solve_periodic_riccati,
     transverse_weights,
 )
 from semiquad.control.transverse import transverse_linearization
@@ -131,9 +132,9 @@ def test_weight_shapes_are_checked(c1_lin):
 
 def test_orthogonal_iteration_agrees_on_c1_and_rescues_c2(semiquad_robot, c1_lin, c1_one_shot):
     """Backward orthogonal iteration: the same P as the one-shot on C1; on C2, whose monodromy spreads
-    over ~16 decades, the one-shot refuses with a clear message and the iteration matches backward
-    integration of eq. (64)."""
-    from semiquad.control.riccati import solve_orthogonal, solve_periodic_riccati
+    over ~44 decades, the one-shot refuses, naming lost precision as the cause, and the iteration
+    matches backward integration of eq. (64)."""
+    from semiquad.control.riccati import solve_orthogonal
     from semiquad.vhc import reduced as rd
 
     orth = solve_orthogonal(c1_lin, steps=len(c1_one_shot.t) - 1)
@@ -142,13 +143,28 @@ def test_orthogonal_iteration_agrees_on_c1_and_rescues_c2(semiquad_robot, c1_lin
     c1 = thesis_sets()["C1"]
     turn = rd.half_swing(semiquad_robot, c1, 2.895).theta_end
     lin2 = transverse_linearization(periodic_orbit(semiquad_robot, thesis_sets()["C2"], turn), samples=400)
-    try:
-        solve_one_shot(lin2)
-    except NoStabilizingSolutionError as e:
-        assert "ill-conditioned" in str(e) or "expected" in str(e)
+    # C2's monodromy reaches |mu| ~ 8e43: its stable multipliers (~1e-44) are below round-off, and the
+    # one-shot says that this is lost precision, not a missing solution
+    with pytest.raises(NoStabilizingSolutionError, match="lost the stable multipliers to round-off") as refused:
+        solve_periodic_riccati(lin2, method="one_shot")
+    assert np.abs(refused.value.multipliers).max() > 1e30
     robust = solve_periodic_riccati(lin2)
-    # a fallback is never silent
-    assert (robust.fallback is None) == (robust.method == "one-shot")
+    # a fallback is never silent, and it carries the one-shot's reason
+    assert robust.method == "orthogonal iteration" and "lost precision" in robust.fallback
     back = solve_backward(lin2)
     np.testing.assert_allclose(robust.P[0], back.P[0], rtol=1e-5, atol=1e-5 * np.abs(back.P[0]).max())
     assert np.all(np.abs(robust.multipliers) < 1) and robust.residual < 1e-5
+
+
+def test_one_entry_point_runs_each_method_and_refuses_unknown_ones(c1_lin, c1_one_shot):
+    """solve_periodic_riccati(method=...): 'one_shot', 'orthogonal' and 'backward' give the same P(t) over
+    the whole period on C1 (each against the one-shot); an unknown method or options for 'auto' are refused."""
+    steps = len(c1_one_shot.t) - 1
+    for method, name in (("one_shot", "one-shot"), ("orthogonal", "orthogonal iteration"), ("backward", "backward")):
+        sol = solve_periodic_riccati(c1_lin, method=method, steps=steps)
+        assert sol.method == name and sol.fallback is None
+        np.testing.assert_allclose(sol.P, c1_one_shot.P, rtol=1e-5, atol=1e-5 * np.abs(c1_one_shot.P).max())
+    with pytest.raises(RiccatiError, match=r"method: expected one of \('auto', 'one_shot', 'orthogonal', 'backward'\)"):
+        solve_periodic_riccati(c1_lin, method="schur")  # type: ignore[arg-type]
+    with pytest.raises(RiccatiError, match="takes no options"):
+        solve_periodic_riccati(c1_lin, tol=1e-9)

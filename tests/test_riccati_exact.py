@@ -1,10 +1,11 @@
 """Every periodic Riccati solver against exact solutions: a constant system in rotating coordinates
-(semiquad.control.riccati_exact), whose periodic solution is S(t) P_care S(t)' at every time."""
+(tests/_riccati_exact.py), whose periodic solution is S(t) P_care S(t)' at every time."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from _riccati_exact import exact_family, relative_error, rotated_problem
 
 from semiquad.control.riccati import (
     solve_backward,
@@ -12,7 +13,6 @@ from semiquad.control.riccati import (
     solve_orthogonal,
     solve_periodic_riccati,
 )
-from semiquad.control.riccati_exact import exact_family, relative_error, rotated_problem
 from semiquad.control.riccati_flow import hamiltonian, magnus_exponentials, symplectic_inverse
 
 FAMILY = exact_family()

@@ -10,11 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from semiquad.cli.args import finite_float, float_in, int_in, positive_int, seed_int
-from semiquad.errors import SemiQuadError
+from semiquad.errors import InputError
 
-
-class CliInputError(SemiQuadError, ValueError):
-    """A command-line value is malformed."""
+#: A command-line value is malformed. (the InputError stage's class itself)
+CliInputError = InputError
 
 
 def _robot(path):

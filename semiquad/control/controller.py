@@ -30,7 +30,7 @@ from semiquad.control.transverse import (
     feedback_transform,
     transverse_linearization,
 )
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ControlError
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.orbit import Orbit, periodic_orbit
@@ -38,8 +38,8 @@ from semiquad.vhc.orbit import Orbit, periodic_orbit
 Schedule = Literal["time", "projection"]
 
 
-class ClosedLoopError(SemiQuadError, RuntimeError):
-    """A closed-loop simulation could not be set up or run."""
+#: A closed-loop simulation could not be set up or run. (the ControlError stage's class itself)
+ClosedLoopError = ControlError
 
 
 class Controller(Protocol):

@@ -37,8 +37,8 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from semiquad.control import riccati
 from semiquad.control.riccati import RiccatiError, riccati_residual, riccati_rhs
+from semiquad.control.riccati_flow import closed_loop_transition
 
 
 class LinearSystem(Protocol):
@@ -173,7 +173,7 @@ def _backward(phase: HybridPhase, P_end: NDArray[np.float64], t: NDArray[np.floa
 
 def phase_transition(phase: HybridPhase, gain: PhaseGain, *, steps: int = 400) -> NDArray[np.float64]:
     """Phi_i: the transition of x' = (A - B K) x over [0, T_i] (fourth-order Magnus), (m, m)."""
-    return riccati.closed_loop_transition(phase.system, gain.gain, np.linspace(0.0, phase.duration, steps + 1))
+    return closed_loop_transition(phase.system, gain.gain, np.linspace(0.0, phase.duration, steps + 1))
 
 
 def hybrid_monodromy(

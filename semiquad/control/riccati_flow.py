@@ -1,5 +1,8 @@
 """The flows the periodic Riccati solvers propagate (section 5.2): Magnus steps, the Hamiltonian
-system of eq. (67), backward subspace sweeps, and the closed-loop check.
+system of eq. (67), backward subspace sweeps, and the closed-loop check. The solvers that use them
+are :func:`semiquad.control.riccati.solve_periodic_riccati`'s methods.
+
+* :class:`PeriodicSystem`: what a periodic linear system x' = A(t) x + B(t) v (eq. 62) provides.
 
 * :func:`magnus_exponentials`: exp(Omega_k) of each step of a grid for x' = F(t) x, by the sixth-order
   Magnus integrator of Blanes, Casas and Ros (three Gauss-Legendre points per step, one matrix
@@ -17,21 +20,36 @@ system of eq. (67), backward subspace sweeps, and the closed-loop check.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
 from scipy.linalg import expm
 
-from semiquad.control.riccati_problem import (
-    NoStabilizingSolutionError,
-    PeriodicRiccatiSolution,
-    PeriodicSystem,
-    RiccatiError,
-    periodic_spline,
-    riccati_residual,
-)
+from semiquad.errors import ControlError as RiccatiError
+from semiquad.errors import NoStabilizingSolutionError
+
+
+class PeriodicSystem(Protocol):
+    """A T-periodic linear system: ``A(t)`` (k, m, m), ``B(t)`` (k, m, p) for times t of shape (k,)."""
+
+    @property
+    def period(self) -> float: ...
+
+    def A(self, t: npt.ArrayLike) -> NDArray[np.float64]: ...
+
+    def B(self, t: npt.ArrayLike) -> NDArray[np.float64]: ...
+
+
+def periodic_spline(t: NDArray[np.float64], Y: NDArray[np.float64]) -> CubicSpline:
+    """A periodic cubic spline through Y (k, ...) on the grid t (k,) (Y[-1] is replaced by Y[0])."""
+    Y = np.array(Y, copy=True)
+    Y[-1] = Y[0]
+    return CubicSpline(t, Y, axis=0, bc_type="periodic")
+
 
 _C6 = np.sqrt(15.0) / 10.0  # Gauss-Legendre nodes at 1/2 -+ sqrt(15)/10 and 1/2 of a step
 
@@ -141,26 +159,6 @@ def backward_sweeps(
     )
 
 
-def riccati_from_subspaces(
-    t: NDArray[np.float64], Ws: NDArray[np.float64], mu: NDArray[np.complex128], max_condition: float
-) -> NDArray[np.float64]:
-    """P(t_k) = Y_k X_k^-1 (N+1, m, m) from the stable subspaces [X_k; Y_k] (2m, m) at the grid times.
-
-    Raises NoStabilizingSolutionError where X is singular (an unstable mode out of reach, or unseen by Q)."""
-    m = Ws.shape[-1]
-    X, Y = Ws[:, :m], Ws[:, m:]
-    cond = np.linalg.cond(X)
-    bad = ~np.isfinite(cond) | (cond > max_condition)
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        raise NoStabilizingSolutionError(
-            f"no stabilising periodic solution: X(t) in P = Y X^-1 is singular at t = {t[k]:.4g} s "
-            f"(condition {cond[k]:.3g}): an unstable mode is uncontrollable or unobserved by Q",
-            mu,
-        )
-    return np.swapaxes(np.linalg.solve(np.swapaxes(X, -1, -2), np.swapaxes(Y, -1, -2)), -1, -2)
-
-
 def closed_loop_transition(system, gain, t: NDArray[np.float64]) -> NDArray[np.float64]:
     """The transition of x' = (A(t) - B(t) K(t)) x from t[0] to t[-1] (sixth-order Magnus on the
     grid t), (m, m); ``gain(t)`` returns K (k, p, m)."""
@@ -178,33 +176,3 @@ def closed_loop_multipliers(system: PeriodicSystem, gain, *, steps: int = 800) -
     """
     mu = np.linalg.eigvals(closed_loop_transition(system, gain, uniform_grid(system.period, steps))).astype(np.complex128)
     return mu[np.argsort(-np.abs(mu))]
-
-
-def finish_solution(
-    system: PeriodicSystem, method: str, t, P, Q, R, tic: float, hmult, periods: int, check_steps: int,
-    fallback: str | None = None,
-) -> PeriodicRiccatiSolution:
-    """Symmetrise P, form K = R^-1 B' P, check that the closed loop is stable, and fill the diagnostics.
-
-    Raises:
-        NoStabilizingSolutionError: a closed-loop multiplier on or outside the unit circle.
-    """
-    P = 0.5 * (P + np.swapaxes(P, -1, -2))
-    B = system.B(t)
-    K = np.linalg.solve(R, np.swapaxes(B, -1, -2)) @ P
-    solve_time = time.perf_counter() - tic
-    Ks = periodic_spline(t, K)
-    mult = closed_loop_multipliers(system, lambda tt: Ks(np.mod(tt, system.period)), steps=check_steps)
-    if np.max(np.abs(mult)) >= 1.0:
-        raise NoStabilizingSolutionError(
-            f"the {method} solution does not stabilise the system: closed-loop multipliers up to "
-            f"{np.max(np.abs(mult)):.3g} (expected all inside the unit circle)",
-            mult,
-        )
-    periodicity = float(np.linalg.norm(P[-1] - P[0]) / np.linalg.norm(P[0]))
-    residual = riccati_residual(system, t, P, Q, R)
-    for a in (t, P, K, Q, R):
-        a.setflags(write=False)
-    return PeriodicRiccatiSolution(
-        method, t, P, K, Q, R, mult, hmult, residual, periodicity, solve_time, periods, Ks, fallback
-    )

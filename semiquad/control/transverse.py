@@ -41,15 +41,15 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ControlError
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.orbit import Orbit
 from semiquad.vhc.reduced import coefficients
 
-
-class TransverseError(SemiQuadError, ValueError):
-    """The transverse coordinates are undefined for these inputs (phase, sizes)."""
+#: The transverse coordinates are undefined for these inputs (phase, sizes). (the ControlError stage's
+#: class itself)
+TransverseError = ControlError
 
 
 def _check(robot: Robot, cs: ConstraintSet) -> None:

@@ -19,13 +19,9 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import EngineError
 from semiquad.model.mjcf_floating import QPOS_OF_X, SENSOR_NAMES, ContactSettings, floating_mjcf
 from semiquad.model.params import RobotParams
-
-
-class EngineError(SemiQuadError, RuntimeError):
-    """MuJoCo is missing, or a plant cannot be built or run."""
 
 
 def _mujoco():

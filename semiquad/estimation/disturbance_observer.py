@@ -33,13 +33,12 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import EstimationError
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
 
-
-class ObserverError(SemiQuadError, ValueError):
-    """An observer setting out of its range."""
+#: An observer setting out of its range. (the EstimationError stage's class itself)
+ObserverError = EstimationError
 
 
 class DisturbanceObserver:

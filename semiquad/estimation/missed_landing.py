@@ -28,7 +28,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.control.transverse import feedback_transform
-from semiquad.errors import SemiQuadError
+from semiquad.errors import EstimationError
 from semiquad.vhc.gait import SegmentResult
 from semiquad.vhc.orbit import Orbit
 from semiquad.walk.landing import smoothstep
@@ -45,8 +45,8 @@ MISS_GAP = 0.5  # [s]: a second miss counts only this long after the first (the 
 #                 the measured foot speed's noise, ~2 mm/s at noise 3e-4, could restart an approach at once)
 
 
-class MissedLandingError(SemiQuadError, ValueError):
-    """Bad settings of a miss watch or a reach."""
+#: Bad settings of a miss watch or a reach. (the EstimationError stage's class itself)
+MissedLandingError = EstimationError
 
 
 @dataclass(frozen=True)

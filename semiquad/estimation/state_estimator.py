@@ -42,7 +42,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 from scipy.linalg import solve_discrete_are
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import EstimationError
 from semiquad.model.floating import Contact, FloatingModel
 
 ACCEL_NOISE = 0.05  # [rad/s^2, m/s^2 per sample]: the model's acceleration error in a single support
@@ -51,8 +51,8 @@ BIAS_NOISE = 0.03  # [rad/s^2 per s^0.5]: the random walk of the acceleration er
 SETTLED = 1e-9  # the covariance has settled when a sample changes it by less than this (relative)
 
 
-class EstimatorError(SemiQuadError, ValueError):
-    """An estimator setting out of its range."""
+#: An estimator setting out of its range. (the EstimationError stage's class itself)
+EstimatorError = EstimationError
 
 
 class StateEstimator:

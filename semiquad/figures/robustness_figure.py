@@ -11,11 +11,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import InputError
 
-
-class FigureError(SemiQuadError, ValueError):
-    """The reports cannot be drawn (none given, or not robustness reports)."""
+#: The reports cannot be drawn (none given, or not robustness reports). (the InputError stage's class
+#: itself)
+FigureError = InputError
 
 
 def check_reports(reports: Sequence[Any]) -> None:

@@ -25,8 +25,9 @@ SEMIQUAD_NS = "urn:semiquad:robot-file:1"
 DRAKE_NS = "http://drake.mit.edu"
 
 
-class UrdfError(ParameterError):
-    """A URDF cannot be read as a planar chain of the robot file (the message names the joint/link)."""
+#: A URDF cannot be read as a planar chain of the robot file (the message names the joint/link). (the
+#: ParameterError stage's class itself)
+UrdfError = ParameterError
 
 
 # --- reading XML safely ---------------------------------------------------------------------------
@@ -142,8 +143,6 @@ def tree(root: ET.Element, source: str) -> tuple[str, dict[str, ET.Element], dic
     if len(roots) != 1:
         raise UrdfError(f"{source}: expected one root link, found {len(roots)}: {roots[:5]}")
     return roots[0], links, joints
-
-
 
 
 def inertial(el: ET.Element, T: tuple[NDArray[np.float64], NDArray[np.float64]], where: str):

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 from semiquad.model.params import Limits
 from semiquad.vhc.constraints import ConstraintSet
 
@@ -20,8 +20,9 @@ ParamKind = Literal["length", "com", "mass", "gyration"]
 TargetKind = Literal["period", "turning", "period_sum", "foot_height", "friction", "total_mass"]
 
 
-class IdentifyError(SemiQuadError, ValueError):
-    """A target file is malformed, or an identification cannot be run as asked."""
+#: A target file is malformed, or an identification cannot be run as asked. (the SynthesisError stage's
+#: class itself)
+IdentifyError = SynthesisError
 
 
 @dataclass(frozen=True)

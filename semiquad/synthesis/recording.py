@@ -37,7 +37,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from semiquad.atomic_write import atomic_write
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 
 Model = Literal["pinned", "floating"]
 
@@ -52,8 +52,9 @@ MAX_RECORDING_BYTES = 32 * 1024 * 1024
 MAX_SAMPLES = 200_000
 
 
-class RecordingError(SemiQuadError, ValueError):
-    """A recording file is unreadable, malformed, or not a motion (names the line and column)."""
+#: A recording file is unreadable, malformed, or not a motion (names the line and column). (the
+#: SynthesisError stage's class itself)
+RecordingError = SynthesisError
 
 
 def _frozen(a: npt.ArrayLike) -> NDArray[np.float64]:

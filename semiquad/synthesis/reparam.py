@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import differential_evolution, linprog
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 from semiquad.model.robot import Robot
 from semiquad.synthesis.recording import Recording
 from semiquad.vhc.constraints import ConstraintSet
@@ -48,8 +48,9 @@ PhaseMethod = Literal["lp", "differential_evolution"]
 PHASE_SPAN = 0.5  # theta runs from 0 to PHASE_SPAN over each segment
 
 
-class ReparamError(SemiQuadError, ValueError):
-    """The recording cannot be reparameterised as asked (no motion, no monotone phase, bad options)."""
+#: The recording cannot be reparameterised as asked (no motion, no monotone phase, bad options). (the
+#: SynthesisError stage's class itself)
+ReparamError = SynthesisError
 
 
 # --- 1. splitting ----------------------------------------------------------------------------------

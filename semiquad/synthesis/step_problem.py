@@ -10,15 +10,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal, cast
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints
 from semiquad.vhc.gait import C1_DEFINITION
 
 CRITERIA = ("max_speed_sum", "impact_speed", "reach", "step_length", "com_margin")
 
 
-class OptimizeError(SemiQuadError, ValueError):
-    """A step problem is ill-posed (unknown criterion, missing step length, bad bounds)."""
+#: A step problem is ill-posed (unknown criterion, missing step length, bad bounds). (the
+#: SynthesisError stage's class itself)
+OptimizeError = SynthesisError
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 from semiquad.model.params import RobotParams
 from semiquad.model.robot import Robot
 from semiquad.parallel import run_tasks
@@ -46,8 +46,9 @@ MARGINS = ("contact", "friction", "clearance", "joint range", "joint speed", "to
 COLUMNS = ("oscillates", "period", "turning", "half_period") + tuple("margin_" + m.replace(" ", "_") for m in MARGINS)
 
 
-class SweepError(SemiQuadError, ValueError):
-    """A sweep is ill-posed (unknown parameter, empty axis, bad executor)."""
+#: A sweep is ill-posed (unknown parameter, empty axis, bad executor). (the SynthesisError stage's
+#: class itself)
+SweepError = SynthesisError
 
 
 def parameter_names(n: int = 5) -> tuple[str, ...]:

@@ -28,16 +28,12 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SynthesisError
 from semiquad.model.robot import Robot
 from semiquad.synthesis.recording import Recording
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
 from semiquad.vhc.gait import C1_DEFINITION, C2_DEFINITION
 from semiquad.vhc.reduced import acceleration, integrate
-
-
-class SynthesisError(SemiQuadError, RuntimeError):
-    """A synthetic recording could not be produced (integration failed, inconsistent inputs)."""
 
 
 @dataclass(frozen=True)

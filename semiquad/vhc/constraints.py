@@ -20,11 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
-
-
-class ConstraintError(SemiQuadError, ValueError):
-    """A constraint definition is malformed (wrong lengths, non-finite, degenerate)."""
+from semiquad.errors import ConstraintError
 
 
 def _finite_vector(x, name: str, length: int | None = None) -> NDArray[np.float64]:

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ConstraintError
 from semiquad.model.robot import Robot
 from semiquad.model.symmetry import hind_step_robot, reversed_coordinates
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, mirror
@@ -47,8 +47,9 @@ StepKind = Literal["balanced", "leap"]
 STEP_KINDS = ("balanced", "leap")
 
 
-class GaitError(SemiQuadError, ValueError):
-    """A gait definition is inconsistent (unknown set, missing start, bad switching surface)."""
+#: A gait definition is inconsistent (unknown set, missing start, bad switching surface). (the
+#: ConstraintError stage's class itself)
+GaitError = ConstraintError
 
 
 @dataclass(frozen=True)

@@ -47,10 +47,10 @@ import numpy as np
 
 from semiquad import inputs
 from semiquad.atomic_write import atomic_write
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ConstraintError
 from semiquad.model.params import ASSETS, MAX_LINKS
 from semiquad.model.robot import Robot
-from semiquad.vhc.constraints import ConstraintError, ConstraintSet, linear_constraints
+from semiquad.vhc.constraints import ConstraintSet, linear_constraints
 from semiquad.vhc.gait import STEP_KINDS, Gait, GaitError, Segment
 
 SCHEMA = "semiquad.gait"
@@ -72,8 +72,9 @@ MAX_DTHETA = 100.0  # [rad/s]
 MAX_MU = 10.0
 
 
-class GaitFileError(SemiQuadError, ValueError):
-    """A gait file is not valid JSON, of an unknown or newer schema, or inconsistent."""
+#: A gait file is not valid JSON, of an unknown or newer schema, or inconsistent. (the ConstraintError
+#: stage's class itself)
+GaitFileError = ConstraintError
 
 
 @dataclass(frozen=True)

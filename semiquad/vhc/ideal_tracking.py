@@ -37,7 +37,7 @@ from semiquad.vhc.feasibility import FeasibilityReport, check_profile
 from semiquad.vhc.gait import GaitResult, SegmentResult
 from semiquad.vhc.profile import MotionProfile, profile
 from semiquad.vhc.reduced import ReducedDynamicsError, half_swing
-from semiquad.vhc.reduced_coefficients import acceleration
+from semiquad.vhc.reduced.coefficients import acceleration
 
 JUMP_TOL = 5e-3  # [rad] the largest pose jump of a switch at a turn (check_switch's tolerance)
 LANDING_TOL = 1e-3  # [m] a turn with the swing foot this close above the ground counts as landing

@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
-from semiquad.vhc.reduced_coefficients import curve_terms
-from semiquad.vhc.swing import HalfSwing
+from semiquad.vhc.reduced.coefficients import curve_terms
+from semiquad.vhc.reduced.swing import HalfSwing
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from semiquad.vhc.constraints import ConstraintSet, mirror
 from semiquad.vhc.profile import MotionProfile
 from semiquad.vhc.reduced import HalfSwing
-from semiquad.vhc.reduced_coefficients import Coefficients
+from semiquad.vhc.reduced.coefficients import Coefficients
 
 _FLIP_X = np.array([-1.0, 1.0])
 _FLIP_Y = np.array([1.0, -1.0])

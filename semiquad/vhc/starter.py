@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ConstraintError
 from semiquad.model.robot import Robot
 from semiquad.model.symmetry import is_front_back_symmetric
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints
@@ -40,8 +40,9 @@ OMEGA_FACTORS = (1.0, 0.5, 2.0)
 HALVINGS = 3
 
 
-class StarterError(SemiQuadError, RuntimeError):
-    """No rocking constraint set was found from the robot's standing pose."""
+#: No rocking constraint set was found from the robot's standing pose. (the ConstraintError stage's
+#: class itself)
+StarterError = ConstraintError
 
 
 @dataclass(frozen=True)

@@ -18,17 +18,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from semiquad.control.transverse import TransverseLinearization, transverse_linearization
-from semiquad.errors import SemiQuadError
+from semiquad.errors import WalkError
 from semiquad.model.floating import FloatingModel
 from semiquad.model.robot import Robot
 from semiquad.vhc.gait import GaitResult
 from semiquad.vhc.orbit import Orbit, periodic_orbit
 from semiquad.walk.double_support.closed_chain import com_x, floating_from_points
 from semiquad.walk.stance import Stance, on_branch, pose_from_stance, stance_coordinates
-
-
-class WalkError(SemiQuadError, RuntimeError):
-    """A walk cannot be designed or started (gait not symmetric, bad start)."""
 
 
 @dataclass(frozen=True, eq=False)

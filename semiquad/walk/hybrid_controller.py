@@ -62,9 +62,9 @@ from semiquad.control.hybrid_riccati import (
     hybrid_monodromy,
     solve_hybrid_riccati,
 )
-from semiquad.control.riccati import transverse_weights
+from semiquad.control.riccati import WALK_WEIGHTS, transverse_weights
 from semiquad.control.transverse import coordinates
-from semiquad.errors import SemiQuadError
+from semiquad.errors import SemiQuadError, WalkError
 from semiquad.vhc.orbit import Orbit
 from semiquad.walk.cycle import GaitCycle, holdable_start
 from semiquad.walk.half_orbit_gain import HalfOrbitGain, return_gain
@@ -75,8 +75,9 @@ log = logging.getLogger(__name__)
 StateMap = Callable[[NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
-class HybridGaitError(SemiQuadError, RuntimeError):
-    """The gait's hybrid cycle cannot be built or run (segment order, a failed phase)."""
+#: The gait's hybrid cycle cannot be built or run (segment order, a failed phase). (the WalkError
+#: stage's class itself)
+HybridGaitError = WalkError
 
 
 # --- the switching surfaces and the jump maps ------------------------------------------------------
@@ -194,10 +195,10 @@ def step_reset_map(cycle: GaitCycle, k_from: int, k_to: int) -> StateMap:
 def design_hybrid_controller(
     cycle: GaitCycle,
     *,
-    w_I: float = 1e5,
-    w_y: float = 1e3,
-    w_dy: float = 10.0,
-    r: float = 1.0,
+    w_I: float = WALK_WEIGHTS["w_I"],
+    w_y: float = WALK_WEIGHTS["w_y"],
+    w_dy: float = WALK_WEIGHTS["w_dy"],
+    r: float = WALK_WEIGHTS["r"],
     jump_weight: float = 1.0,
     switch_discount: float = 0.01,
     steps: int = 800,

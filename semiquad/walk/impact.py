@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import WalkError
 from semiquad.model.floating import FloatingModel
 
 Foot = Literal["hind", "front"]
@@ -40,8 +40,9 @@ _POINT = {"hind": 0, "front": 5}
 _ROWS = {"hind": slice(0, 2), "front": slice(2, 4)}  # the feet's rows in StepTerms.J
 
 
-class ImpactError(SemiQuadError, ValueError):
-    """Inputs to an impact computation are malformed (feet, model, friction coefficient, shapes)."""
+#: Inputs to an impact computation are malformed (feet, model, friction coefficient, shapes). (the
+#: WalkError stage's class itself)
+ImpactError = WalkError
 
 
 class ImpactResult(NamedTuple):

@@ -43,7 +43,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import WalkError
 from semiquad.vhc.gait import SegmentResult
 
 AimDirection = Literal["knee", "vertical"]
@@ -58,8 +58,9 @@ def smoothstep(u: float) -> tuple[float, float]:
     return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
 
 
-class LandingError(SemiQuadError, ValueError):
-    """A landing aim cannot be built (bad depth, a segment that does not move)."""
+#: A landing aim cannot be built (bad depth, a segment that does not move). (the WalkError stage's
+#: class itself)
+LandingError = WalkError
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from semiquad.blas import single_threaded_blas
 from semiquad.control.controller import TransverseController
 from semiquad.control.gain_schedule import GainSchedule
-from semiquad.control.riccati import solve_periodic_riccati, transverse_weights
+from semiquad.control.riccati import WALK_WEIGHTS, solve_periodic_riccati, transverse_weights
 from semiquad.errors import SemiQuadError
 from semiquad.model.floating import FloatingModel
 from semiquad.model.robot import Robot
@@ -145,9 +145,9 @@ def design_walk(
     *,
     ds_duration: float = 4.5,
     impact_model: ImpactModel = "rigid",
-    w_I: float = 1e5,
-    w_y: float = 1e3,
-    w_dy: float = 10.0,
+    w_I: float = WALK_WEIGHTS["w_I"],
+    w_y: float = WALK_WEIGHTS["w_y"],
+    w_dy: float = WALK_WEIGHTS["w_dy"],
     controller: Literal["hybrid", "segments"] = "hybrid",
     landing_depth: float = LANDING_DEPTH,
     landing_direction: AimDirection = "knee",
@@ -160,9 +160,8 @@ def design_walk(
     'segments': each segment's own rocking-orbit controller (periodic Riccati over its full orbit).
 
     w_I, w_y, w_dy: the Riccati weights on I, y, dy (:func:`semiquad.control.riccati.transverse_weights`);
-    ten times the defaults of the rocking-orbit controller on I and y: each segment is only half an
-    orbit, and the double support hands over a start some 0.1-0.2 rad off the gait's (its poses
-    cannot be held at rest, :func:`semiquad.walk.cycle.holdable_start`), which the half swing must absorb.
+    by default :data:`semiquad.control.riccati.WALK_WEIGHTS` (why the walk needs other weights than one
+    rocking orbit: there), r as in it.
 
     landing_depth: each step's last segment aims its swing foot this far below the ground [m]
     (:mod:`semiquad.walk.landing`; 0 keeps the gait's grazing touchdown); landing_direction: by the
@@ -186,9 +185,7 @@ def design_walk(
                     landing_direction=landing_direction)
     if controller == "segments":
         ctrls, methods = [], []
-        # r = 1: the walk keeps the input weight it was measured with (the rocking-orbit default is
-        # now 0.1, semiquad.control.tuning); the hybrid design takes r = 1 by default as well
-        Q, R = transverse_weights(robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy, r=1.0)
+        Q, R = transverse_weights(robot.n, w_I=w_I, w_y=w_y, w_dy=w_dy, r=WALK_WEIGHTS["r"])
         for orbit, lin in zip(cycle.orbits, cycle.linearizations):
             sol = solve_periodic_riccati(lin, Q, R)  # one-shot, or orthogonal iteration where it fails
             methods.append(sol.method)

@@ -11,13 +11,13 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import WalkError
 from semiquad.model.floating import FloatingModel, floating_from_pinned, pinned_from_floating
 from semiquad.model.robot import Robot
 
-
-class DoubleSupportError(SemiQuadError, RuntimeError):
-    """A reconfiguration cannot be planned (feet mismatch, path through the ground) or simulated."""
+#: A reconfiguration cannot be planned (feet mismatch, path through the ground) or simulated. (the
+#: WalkError stage's class itself)
+DoubleSupportError = WalkError
 
 
 def wrap_angles(a):

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
-from semiquad.vhc.reduced_coefficients import coefficients
+from semiquad.vhc.reduced.coefficients import coefficients
 
 
 class Equilibrium(NamedTuple):

@@ -16,12 +16,12 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import ConstraintError
 from semiquad.model.robot import CurveTerms, Robot
 from semiquad.vhc.constraints import ConstraintSet
 
 
-class ReducedDynamicsError(SemiQuadError, RuntimeError):
+class ReducedDynamicsError(ConstraintError):
     """The reduced dynamics cannot be solved as asked (singular alpha, no motion, blow-up)."""
 
 

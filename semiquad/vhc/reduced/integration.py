@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet
-from semiquad.vhc.reduced_coefficients import ReducedDynamicsError, coefficients
+from semiquad.vhc.reduced.coefficients import ReducedDynamicsError, coefficients
 
 EventName = Literal["turning", "switch", "touchdown", "joint_range", "speed", "singular"]
 

@@ -18,16 +18,18 @@ and the actuated rows give the nominal torques of eq. (13). Two independent ways
 The general integral of eq. (20) is I = dtheta^2 - Y(theta; theta0, dtheta0) (:func:`general_integral`).
 Units: theta [rad], dtheta [rad/s], t [s].
 
-This module gathers the stage's API; the parts live in :mod:`~semiquad.vhc.reduced_coefficients`,
-:mod:`~semiquad.vhc.equilibria`, :mod:`~semiquad.vhc.phase_integrals`,
-:mod:`~semiquad.vhc.swing` and :mod:`~semiquad.vhc.integration`.
+The package's parts: :mod:`~semiquad.vhc.reduced.coefficients` (alpha, beta, gamma and eq. 13's
+torques along a set), :mod:`~semiquad.vhc.reduced.equilibria` (where gamma vanishes),
+:mod:`~semiquad.vhc.reduced.phase_integrals` (eqs. 20-22 in closed form),
+:mod:`~semiquad.vhc.reduced.swing` (the half swing from rest) and
+:mod:`~semiquad.vhc.reduced.integration` (eq. 12 in time, with events).
 """
 
-from semiquad.vhc.equilibria import Equilibrium, equilibria
-from semiquad.vhc.integration import EventName, ReducedMotion, integrate
-from semiquad.vhc.phase_integrals import PhaseIntegrals, general_integral
-from semiquad.vhc.reduced_coefficients import Coefficients, ReducedDynamicsError, acceleration, coefficients
-from semiquad.vhc.swing import HalfSwing, half_swing
+from semiquad.vhc.reduced.coefficients import Coefficients, ReducedDynamicsError, acceleration, coefficients
+from semiquad.vhc.reduced.equilibria import Equilibrium, equilibria
+from semiquad.vhc.reduced.integration import EventName, ReducedMotion, integrate
+from semiquad.vhc.reduced.phase_integrals import PhaseIntegrals, general_integral
+from semiquad.vhc.reduced.swing import HalfSwing, half_swing
 
 __all__ = [
     "Coefficients",

@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 
 from semiquad.model.robot import CurveTerms, Robot
 from semiquad.vhc.constraints import ConstraintSet
-from semiquad.vhc.phase_integrals import PhaseIntegrals
-from semiquad.vhc.reduced_coefficients import Coefficients, ReducedDynamicsError, acceleration, curve_terms
+from semiquad.vhc.reduced.coefficients import Coefficients, ReducedDynamicsError, acceleration, curve_terms
+from semiquad.vhc.reduced.phase_integrals import PhaseIntegrals
 
 
 @dataclass(frozen=True)

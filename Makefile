@@ -47,7 +47,7 @@ test-all: setup-dev browser-deps
 
 # ruff (pyflakes, pycodestyle, isort, bugbear, pyupgrade) and mypy; configured in pyproject.toml.
 lint: setup-dev
-	$(VENV)/bin/ruff check semiquad studio tests benchmarks scripts
+	$(VENV)/bin/ruff check semiquad studio tests benchmarks scripts examples
 	$(VENV)/bin/mypy semiquad studio
 
 bench: setup-dev

@@ -48,3 +48,70 @@ def test_export_matlab(tmp_path):
 @pytest.mark.parametrize("script", sorted(p.name for p in EX.glob("*.py")))
 def test_every_example_is_tested(script):
     assert script in Path(__file__).read_text(encoding="utf-8")
+
+
+def test_robot_info(tmp_path):
+    out = run(tmp_path, "robot_info.py")
+    assert "SemiQuad: 5 links" in out and "M(q) symmetric: True" in out
+
+
+def test_equilibria_of_c1(tmp_path):
+    out = run(tmp_path, "equilibria.py")
+    assert "C1: 2 equilibria" in out and "centre (stable)" in out and "saddle (unstable)" in out
+
+
+def test_general_integral_stays_at_zero(tmp_path):
+    out = run(tmp_path, "general_integral.py")
+    closed, timed = (float(line.split("turns at ")[1].split()[0]) for line in out.splitlines()[:2])
+    assert abs(closed - timed) < 1e-6
+    assert float(out.split("max |I| along the integrated motion: ")[1].split()[0]) < 1e-8
+
+
+def test_transverse_linearization(tmp_path):
+    out = run(tmp_path, "transverse_linearization.py", "--samples", "200")
+    assert "x_perp has 9 states, v has 4 inputs" in out and "open-loop |multipliers|" in out
+
+
+def test_periodic_riccati(tmp_path):
+    out = run(tmp_path, "periodic_riccati.py", "--steps", "60")
+    mult = [float(m) for m in out.split("closed-loop |multipliers|: ")[1].splitlines()[0].split(", ")]
+    assert len(mult) == 9 and max(mult) < 1 and "positive definite: True" in out
+
+
+def test_gait_is_feasible(tmp_path):
+    out = run(tmp_path, "gait.py")
+    assert "period 4.7799 s" in out and "0 failed: feasible" in out
+
+
+def test_walk_on_the_own_model(tmp_path):
+    out = run(tmp_path, "walk_own_model.py", "--steps", "2")
+    assert "status ok, 2 steps" in out and "jumps ('switch', 'step', 'switch', 'step')" in out
+
+
+def test_walk_in_mujoco(tmp_path):
+    out = run(tmp_path, "walk_mujoco.py", "--steps", "1")
+    assert out.startswith("status ok") and "step 0: length" in out
+
+
+def test_export_models(tmp_path):
+    out = run(tmp_path, "export_models.py", "-o", "models")
+    assert float(out.split("max difference ")[1]) < 1e-10
+    assert {p.name for p in (tmp_path / "models").iterdir()} == {"pinned.xml", "floating.xml", "robot.urdf"}
+
+
+def test_sweep(tmp_path):
+    out = run(tmp_path, "sweep.py", "--points", "2")
+    assert "4 designs of theta0, phi0_q2" in out
+
+
+def test_ideal_tracking(tmp_path):
+    out = run(tmp_path, "ideal_tracking.py", "--samples", "3")
+    assert "of 3 robots switch and land every step" in out and out.count("  robot ") == 3
+
+
+def test_reparameterize_recording(tmp_path):
+    out = run(tmp_path, "reparameterize_recording.py", "-o", "fit.json")
+    assert "2 segment(s)" in out and (tmp_path / "fit.json").exists()
+    from semiquad.vhc.gaitfile import load_gait
+
+    assert len(load_gait(tmp_path / "fit.json").gait.segments) == 2

@@ -68,16 +68,26 @@ plugins:
 
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
   - Concepts:
+      - The chain, stage by stage: concepts.md
+      - Equation index: equations.md
       - Thesis errata: thesis-errata.md
       - Architecture: architecture.md
   - Guides:
+      - The studio: studio.md
       - Control: control.md
+      - Walking: walking.md
       - MuJoCo and robustness: mujoco.md
+      - Robot parameters: identification.md
       - Example robots: example-robots.md
   - File formats:
       - Robot file: robot-file.md
       - Gait file: gait-file.md
+      - Recording file: recording-file.md
+      - Identification targets: targets-file.md
+  - Gallery: gallery.md
+  - Benchmarks: benchmarks.md
   - API reference:
       - semiquad.model: api/model.md
       - semiquad.vhc: api/vhc.md
@@ -88,3 +98,4 @@ nav:
   - Safety and limits: limits.md
   - Development:
       - Browser tests: browser-testing.md
+      - Changelog: changelog.md

@@ -2,7 +2,7 @@
 
 OpenBLAS starts one thread per core for every call. On matrices of a few dozen rows (``expm``, ``qr``
 and ``solve`` of the Riccati and walk code) the threads cost more than they save, and on a loaded
-machine they fight over the cores: calls slow down several times (issue 14). Wrap such work in
+machine they fight over the cores: calls slow down several times. Wrap such work in
 :func:`single_threaded_blas`, as a context manager or a decorator::
 
     from semiquad.blas import single_threaded_blas

@@ -104,7 +104,7 @@ class Studio(ResultPublishing):
         self.slow = LatestWorker(self._run_slow, name="studio-background")
         with guarded_server(policy_for(host, allowed_origins)):
             self.server = viser.ViserServer(host=host, port=port, label="SemiQuad Studio", verbose=False)
-        # Served from here on; trimesh and scipy (synthesis, walk, control) load only now (issue 14)
+        # Served from here on; trimesh and scipy (synthesis, walk, control) load only now (a faster first page)
         from studio.scene import RobotScene
         off = "controller disabled for this session"
         self._controller_reason = controller.unavailable_reason() if with_controller else off

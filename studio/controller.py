@@ -1,4 +1,4 @@
-"""The studio's adapter to the controller of thesis sections 5-6 (issue 5), when it is installed.
+"""The studio's adapter to the controller of thesis sections 5-6, when it is installed.
 
 The controller modules (``semiquad.control.transverse``, ``semiquad.control.riccati``, ``semiquad.control.closed_loop``) are
 written separately; :func:`unavailable_reason` says why the controller panels stay empty, and

@@ -5,7 +5,7 @@ robustness study's robots (masses, inertias, COMs +-spread, lengths +-spread/5) 
 held exactly, a few ms per robot, on a background task with progress and cancel. The chart shows
 per robot (sorted) the swing foot's height where the first and the second step's landings turned
 (0: it touched down); in MuJoCo, with the shipped controller and the disturbance observer, robots
-with a gap up to ~3 mm walked and robots with 4.3 mm or more fell (docs/mujoco.md, "Session 9").
+with a gap up to ~3 mm walked and robots with 4.3 mm or more fell (docs/mujoco.md, "The gait under perfect tracking").
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ does) and patches nothing of its client bundle:
 
 - **Arrow keys.** viser's camera controls listen for arrow keys on the document (bubbling) and skip
   only INPUT, TEXTAREA, SELECT and editable targets; a slider thumb is a div (``role="slider"``), so
-  each arrow press stepped the slider *and* rotated the camera (issue 16, item 1). Mantine's slider
+  each arrow press stepped the slider *and* rotated the camera. Mantine's slider
   takes its keys in React's capture phase, so a listener on ``<body>`` (below the document) that
   stops the bubbling keydown of a slider leaves the slider stepping and the camera still.
 - **Upload size.** viser's upload button sends the whole file in 512 kB parts before Python sees any

@@ -60,7 +60,7 @@ def nice_range(lo: float, hi: float) -> list[float]:
 
 def fitted_scales(data: Data, *, y: list[float] | None = None) -> dict[str, uplot.Scale]:
     """Fixed x and y scales that fit the finite data (uPlot in viser keeps a chart's first scales on
-    data updates, so a chart created empty would keep NaN scales and draw nothing; issue 16, item 3)."""
+    data updates, so a chart created empty would keep NaN scales and draw nothing)."""
     x = np.asarray(data[0], dtype=float)
     xf = x[np.isfinite(x)]
     xr = nice_range(float(xf.min()), float(xf.max())) if len(xf) else [0.0, 1.0]

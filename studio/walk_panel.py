@@ -107,15 +107,15 @@ class WalkPanel:
         gui = studio.server.gui
         with tab:
             gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
-                             "supports; 0.1-0.6 s of computing per step) or in MuJoCo (compliant contacts, "
-                             "control from measurements; about 19x real time). Play it in the Play tab "
+                             "supports) or in MuJoCo (compliant contacts, control from measurements); the "
+                             "result line gives the walk's real-time factor. Play it in the Play tab "
                              "(Show: walk).")
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0,
                                                max=0.05, step=0.001, initial_value=0.0)
             self.controller = gui.add_dropdown("controller", options=CONTROLLERS, initial_value=CONTROLLERS[0])
             self.engine = gui.add_dropdown("engine", options=ENGINES, initial_value=ENGINES[0],
-                                           hint="MuJoCo: contacts, 1 kHz control from measurements (issue 15)")
+                                           hint="MuJoCo: contacts, 1 kHz control from measurements only")
             self.noise = gui.add_slider("MuJoCo: sensor noise std [rad]", min=0.0, max=0.005, step=0.0005,
                                         initial_value=0.0)
             self.delay = gui.add_checkbox("MuJoCo: one-sample delay", False)

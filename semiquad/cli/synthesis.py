@@ -1,4 +1,4 @@
-"""The ``semiquad reparam``, ``semiquad optimize`` and ``semiquad sweep`` subcommands (issue 7)."""
+"""The ``semiquad reparam``, ``semiquad optimize`` and ``semiquad sweep`` subcommands (thesis sections 3, 4.2.2)."""
 
 from __future__ import annotations
 

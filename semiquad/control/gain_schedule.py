@@ -1,4 +1,4 @@
-"""A transverse controller's torque for one state at the cost of a few dozen numpy calls (issue 14).
+"""A transverse controller's torque for one state in one compiled call instead of a few dozen numpy calls.
 
 :class:`~semiquad.control.closed_loop.TransverseController` evaluates eqs. (48), (58), (61) and (73)
 with vectorized numpy and scipy splines: ~0.4-1.2 ms for one state, most of it per-call overhead.

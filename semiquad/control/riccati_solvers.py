@@ -16,7 +16,7 @@
   refuses; the result's ``fallback`` says so.
 
 Each solver pins BLAS to one thread while it runs (:func:`semiquad.blas.single_threaded_blas`): its
-matrices are a few dozen rows, where OpenBLAS's threads cost more than they save (issue 14).
+matrices are a few dozen rows, where OpenBLAS's threads cost more than they save.
 """
 
 from __future__ import annotations

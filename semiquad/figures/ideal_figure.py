@@ -3,7 +3,7 @@
 For each spread (masses, inertias, COMs +-size, lengths +-size/5; the robustness study's robots),
 :func:`semiquad.engine.ideal_study.ideal_tracking_study` of the gait: left, the share of robots whose
 every step switched and landed, and the share whose first landing turned within ``absorbed`` [m] of
-the ground (the gap the MuJoCo walk absorbed, docs/mujoco.md "Session 9"); right, the median and
+the ground (the gap the MuJoCo walk absorbed, docs/mujoco.md "The gait under perfect tracking"); right, the median and
 the 90th percentile of the first landing's gap [mm] over the robots whose first step got to land.
 """
 

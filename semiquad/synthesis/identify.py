@@ -1,4 +1,4 @@
-"""Identify robot parameters from what a gait does (issue 4; thesis section 4.2.3).
+"""Identify robot parameters from what a gait does (thesis section 4.2.3; docs/identification.md).
 
 The thesis reports no lengths, masses or inertias for SemiQuad, only what its gait does: periods
 and turning points of the reduced dynamics, eq. (12), of the sets C1 and C2 (eqs. 37-38), feet on

@@ -125,7 +125,7 @@ def evaluate_designs(
         out[r, 1] = 2.0 * sw.duration if osc else np.nan
         out[r, 2] = sw.theta_end if osc else np.nan
         out[r, 3] = sw.duration
-        if osc:  # margins of a motion that never turns back judge no gait: NaN (issue 16)
+        if osc:  # margins of a motion that never turns back judge no gait: NaN
             rep = check_profile(profile(robot, cs, sw), robot.params.limits, mu=mu)
             got = {c.name: c.margin for c in rep.checks}
             for j, m in enumerate(MARGINS):

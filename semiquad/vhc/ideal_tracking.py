@@ -42,7 +42,7 @@ from semiquad.vhc.reduced_coefficients import acceleration
 JUMP_TOL = 5e-3  # [rad] the largest pose jump of a switch at a turn (check_switch's tolerance)
 LANDING_TOL = 1e-3  # [m] a turn with the swing foot this close above the ground counts as landing
 # [m] the largest ideal landing gap the shipped MuJoCo walk absorbed (+-0.5 %, observer 50: robots with
-# <= 3.1 mm walked, >= 4.3 mm fell; docs/mujoco.md, "Session 9")
+# <= 3.1 mm walked, >= 4.3 mm fell; docs/mujoco.md, "The gait under perfect tracking")
 GAP_ABSORBED = 3e-3
 
 

@@ -1,4 +1,4 @@
-"""The double-support controller's whole command in one compiled call (issue 15).
+"""The double-support controller's whole command in one compiled call (for the 1 kHz MuJoCo loop).
 
 :meth:`~semiquad.walk.double_support.DoubleSupportController.command` at 1 kHz spent ~28 us a
 sample, most of it in the numpy and call overhead around the compiled distribution: the

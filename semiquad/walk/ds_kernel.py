@@ -3,7 +3,7 @@
 :func:`semiquad.walk.force_distribution.distribute` costs ~40 numpy calls per control step and the
 RK4 step of :func:`semiquad.walk.double_support.simulate_double_support` four contact solves and a
 dozen array operations; at 1226 control steps a gait step, that per-call overhead is most of the
-walk's time (issue 14). This module compiles the same arithmetic once, as C (the system's compiler,
+walk's time. This module compiles the same arithmetic once, as C (the system's compiler,
 cached and hash-verified like :mod:`semiquad.model.compiled`): the distribution (QR factorizations,
 max-min internal force, QP data) and the RK4 step of :mod:`semiquad.walk.ds_distribute_c`, and the
 whole command of a controller (reference, tracking error, distribution, torque limits) of

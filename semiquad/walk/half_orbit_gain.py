@@ -53,7 +53,7 @@ class HalfOrbitGain:
     each a cubic in tau on its interval (:class:`~semiquad.control.gain_schedule.GainSchedule`
     refits it exactly). Without it (None) the whole return ran on K_h(T/2) and K_h(0): a foot that
     missed on C2 in MuJoCo (noise 1e-3 rad) rocked back with I growing from 1e-3 to 0.14 until the
-    robot tipped over backwards (docs/mujoco.md, "Session 8")."""
+    robot tipped over backwards (docs/walking.md, "Landing with noise")."""
 
     phase_gain: PhaseGain = field(repr=False)
     orbit: Orbit = field(repr=False)

@@ -1,4 +1,4 @@
-"""The hybrid transverse linearization of a whole gait cycle and its one controller (issue 8).
+"""The hybrid transverse linearization of a whole gait cycle and its one controller (beyond the thesis).
 
 Each gait segment k is the half of its constraint set's rocking orbit from the rest point (phase
 tau = 0) to the turning point (tau = T_k / 2); its transverse linearization (eqs. 59-62,

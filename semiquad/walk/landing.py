@@ -25,7 +25,7 @@ The knee aim also moves the foot along the ground, 1.6 mm forward for each mm do
 0.35 mm back on C2. In MuJoCo without noise a 1 mm knee aim landed the hind-stance steps (C2)
 2.7 mm long, the vertical one 0.9 mm. With noise 1e-3 rad, the delay and the state estimator a
 1 mm aim walked 20 steps on 4 of 6 seeds (knee) and 9 of 12 (vertical). Without the estimator at
-noise 3e-4 the vertical aim failed where the knee aim walks (docs/mujoco.md, "Session 7").
+noise 3e-4 the vertical aim failed where the knee aim walks (docs/mujoco.md, "Sensor noise").
 
 The vertical aim is first order only. On C2 the two joints are nearly aligned (34 mrad of knee
 and 19 of hip per mm), and its 1 mm lands 0.985 mm down and 0.05 mm sideways (C1m: 0.996 mm and

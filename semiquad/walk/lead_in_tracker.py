@@ -172,7 +172,7 @@ class LeadIn:
     Why extend: after a front-stance step's touchdown the landed hind foot carries next to nothing
     for about a second (the plan's share is 0.1 N), and it can bounce off the ground. The
     closed-chain controller has the foot on the ground: handed a foot in the air, it let the foot
-    fly 5 mm within 0.1 s (MuJoCo, noise 1e-3 rad with the delay; docs/mujoco.md, "Session 8").
+    fly 5 mm within 0.1 s (MuJoCo, noise 1e-3 rad with the delay; docs/mujoco.md, "Sensor noise").
     The tracker's chain has that foot free, as it then is.
 
     The foot is off the ground when its measured normal force has been at most ``off`` [N] for the

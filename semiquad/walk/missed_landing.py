@@ -4,7 +4,7 @@ The thesis's steps land at the last segment's turning point with the foot at res
 (:mod:`semiquad.walk.landing`). A foot that turns a fraction of a millimetre high rocks back with
 the orbit, about 2 s, and comes again; one that misses three times ends the walk ('fell': no
 touchdown within the step's time). In MuJoCo with sensor noise that happened (docs/mujoco.md,
-"Session 6: missed landings"); the segment's transverse controller cannot correct so late (its
+"Sensor noise"); the segment's transverse controller cannot correct so late (its
 gain on q_n is 0.1-9 N m/rad: y settles in about 0.2 s).
 
 :class:`MissedLanding` watches the end of a step's last segment and counts the misses; at the

@@ -6,7 +6,7 @@ the stance chain's dtheta = a . dX (eq. 29; a = :data:`THETA_ROWS`, |a|^2 = 3 fo
 has variance s^2 |a|^2, so E[dtheta_meas^2] = dtheta^2 + s^2 |a|^2. The controller then sees I
 too high by that much and takes that energy out of each single support. That is enough to miss
 the ground: in MuJoCo with velocity noise 1e-3 rad/s most front-stance steps turned 0.05 mm above
-the ground once before they landed (docs/mujoco.md, "Session 6").
+the ground once before they landed (docs/mujoco.md, "Sensor noise").
 
 :func:`unbiased_speed` feeds the controller dtheta' = sign(dtheta) sqrt(max(dtheta^2 - var, 0)),
 and moves dq along the constraint's tangent Phi'(theta) so that dy = dq_{2..n} - Phi'_{2..n} dtheta

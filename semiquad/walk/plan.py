@@ -31,9 +31,9 @@ from semiquad.walk.stance import Stance
 
 LANDING_DEPTH = 0.0  # [m]: the default landing aim of design_walk (semiquad.walk.landing)
 # [m]: the double-support plans keep every joint this far up. Measured in MuJoCo (docs/mujoco.md,
-# "Session 8"): at noise 1e-3 rad with the delay 8 mm walks 20 steps on 24 of 24 seeds, 5 mm on 23
+# "Sensor noise"): at noise 1e-3 rad with the delay 8 mm walks 20 steps on 24 of 24 seeds, 5 mm on 23
 # (measured before the lead-in's 5-sample rule: a knee folded to the ground in a double support);
-# session 7's 15 mm slipped at noise 1e-4 in step 6; 20 mm is not reachable after a hind step (17.8 mm)
+# 15 mm slipped at noise 1e-4 in step 6; 20 mm is not reachable after a hind step (17.8 mm)
 DS_CLEARANCE = 0.008
 
 

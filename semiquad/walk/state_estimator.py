@@ -23,7 +23,7 @@ same model with the torque applied since (the delay's compensation).
 
 The touchdowns' impacts are not modelled: the shipped gait lands at 0.01-0.04 m/s. Resetting the
 covariance at each touchdown makes the filter follow the raw measurement for some samples, and it
-did not walk more steps in MuJoCo than filtering through it (docs/mujoco.md, "Session 7").
+did not walk more steps in MuJoCo than filtering through it (docs/mujoco.md, "Sensor noise").
 
 Why: the shipped gait's first single support runs 15 mrad of theta, and theta sums three measured
 angles, so noise 1e-3 rad is 11 % of that range at every sample. Measured in MuJoCo (noise 1e-3 rad,

@@ -1,4 +1,4 @@
-"""How the compiled backend was chosen (issue 14): numba on the generated one-state code vs C (gcc, ctypes).
+"""How the compiled backend was chosen: numba on the generated one-state code vs C (gcc, ctypes).
 
 Both compile the same fused 7-DOF ``step_terms`` expressions. Rows: the call of one state, the first
 compile in a process, and a process's start-up cost to have the compiled function ready (numba's import

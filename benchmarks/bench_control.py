@@ -1,4 +1,4 @@
-"""Benchmarks of the periodic Riccati solvers and the closed loop (issue 13).
+"""Benchmarks of the periodic Riccati solvers and the closed loop.
 
 * Every solver (one-shot, orthogonal iteration, backward integration) on C1's transverse
   linearization at several resolutions: the error of P(t) over the WHOLE period (max over the grid of

@@ -49,7 +49,7 @@ def _plant_one_state():
     X, dX, u = rng.uniform(-3, 3, 7), rng.uniform(-3, 3, 7), rng.uniform(-1, 1, 4)
     q, dq, uq = rng.uniform(-3, 3, 5), rng.uniform(-3, 3, 5), rng.uniform(-1, 1, 4)
 
-    def separate():  # the path before issue 14: four generated functions, C from the Christoffel matrix
+    def separate():  # the slow path: four generated functions, C from the Christoffel matrix
         numpy_model.mass_matrix(X)
         numpy_model.bias(X, dX)
         numpy_model.joint_jacobians(X)
@@ -98,7 +98,7 @@ def _plant_one_state():
 
 
 def _blas_small_matrices(k=400, n=12):
-    """The Riccati-like loop of issue 14: expm of a (2n, 2n) and qr of a (n, n) matrix, k times."""
+    """A Riccati-like loop: expm of a (2n, 2n) and qr of a (n, n) matrix, k times."""
     from scipy.linalg import expm
 
     rng = np.random.default_rng(1)

@@ -1,4 +1,4 @@
-"""The walk in MuJoCo (issue 15) against real time and the own-model walk, same run.
+"""The walk in MuJoCo against real time and the own-model walk, same run.
 
 All walk one step of the shipped plan (its first single support and double support), with the double-support plan
 warm-started from an untimed walk (``warm_starts=``). Rows: simulated seconds per wall-clock second
@@ -67,7 +67,7 @@ def run() -> list[dict]:
          "value": cold.real_time_factor, "unit": "x real time", "baseline": "the same walk warm-started",
          "baseline_value": r.real_time_factor, "ratio": cold.real_time_factor / r.real_time_factor},
         {"name": "MuJoCo walk, single support, wall time per simulated second", "value": 1.0 / ss, "unit": "s/s",
-         "baseline": "issue target (20x real time)", "baseline_value": 0.05, "ratio": 0.05 * ss},
+         "baseline": "target (20x real time)", "baseline_value": 0.05, "ratio": 0.05 * ss},
         {"name": "noise 1e-3 + delay, single-support samples with the state estimate", "value": ss_est,
          "unit": "x real time", "baseline": "the same walk on the raw sensors", "baseline_value": ss_raw,
          "ratio": ss_est / ss_raw},

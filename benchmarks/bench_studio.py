@@ -1,4 +1,4 @@
-"""Studio latencies (issue 14): in-process slider event to all plot data updated, in the browser slider
+"""Studio latencies: in-process slider event to all plot data updated, in the browser slider
 change to plot redrawn (Debian chromium, software WebGL), and the command to its first page.
 
 Peers measured in the same run: the library's ``compute_gait`` alone at the studio's sample count

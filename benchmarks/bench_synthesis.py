@@ -1,4 +1,4 @@
-"""Benchmarks of motion synthesis (issue 7), both sides measured in the same run.
+"""Benchmarks of motion synthesis, both sides measured in the same run.
 
 * Sweep throughput [designs/s] of a 48-design grid around C1 on a pool of 2 processes, against the
   same pool size 1 (ratio = speed-up, value / baseline). Pools are warmed up first (each worker

@@ -1,4 +1,4 @@
-"""Research (docs/mujoco.md, "Session 9: a COM correction"): would knowing each plant's centre of mass help?
+"""Research (docs/mujoco.md, "Why the thesis gait is this sensitive"): would knowing each plant's centre of mass help?
 
 The robustness study's robots fail the thesis gait under perfect tracking mostly because their centre
 of mass lies 9-10 mm (std) off the design's in the same pose. At rest in a double support that offset

@@ -1,4 +1,4 @@
-"""Write the shipped test recordings in assets/recordings/ (thesis section 3.1; issue 7).
+"""Write the shipped test recordings in assets/recordings/ (thesis section 3.1).
 
 * ``pd_step_7dof.csv``: a PD-tracked lift-then-extend front step with jumps in acceleration
   (:func:`semiquad.synthesis.synthetic_recordings.default_pd_recording`), written in the 7-DOF model's columns

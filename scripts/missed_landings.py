@@ -1,10 +1,11 @@
-"""The missed-landings table of docs/mujoco.md ("Session 6"): 20 MuJoCo steps with noise and a delay per seed.
+"""Missed landings and reaches per seed (docs/mujoco.md, "Sensor noise"): 20 MuJoCo steps with
+noise and a delay per seed.
 
     python scripts/missed_landings.py [--noise 1e-4] [--steps 20] [--landing-depth D] [--unbias on|off]
         [--estimate] SEED...
 
-The session-6 tables are of the raw sensors (the default here; session 7 made the state estimate
-the library's default with noise: ``--estimate``).
+The default here is the raw sensors; the library's default with noise is the state estimate
+(``--estimate``).
 
 Prints per seed: the status, the misses and the steps that reached for the ground, the largest step
 error of the other steps (its step, counted from 1) and of the steps right after a reach [mm].

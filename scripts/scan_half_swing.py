@@ -1,5 +1,5 @@
 """Cross-check of the closed form (half_swing) against time integration (integrate) on random C1 sets
-of scripts/search_inside_gait.py (docs/mujoco.md, end of "Session 8: a COM-inside gait ...").
+of scripts/search_inside_gait.py (docs/mujoco.md, "Why the thesis gait is this sensitive").
 
     python scripts/scan_half_swing.py [--seed 0] [--n 300]
 

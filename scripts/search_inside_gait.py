@@ -1,5 +1,6 @@
-"""Research search (docs/mujoco.md, "Session 8"): a front step whose COM lies well inside the feet at
-both double-support ends (start of C1, touchdown of C2), every knee and hip above the ground.
+"""Research search (docs/mujoco.md, "Why the thesis gait is this sensitive"): a front step whose COM
+lies well inside the feet at both double-support ends (start of C1, touchdown of C2), every knee and hip
+above the ground.
 
     python scripts/search_inside_gait.py [--seeds 0 1] [--maxiter 150] [--popsize 8] [--polish 300] [--staged]
         [--x X1,X2,... | --x0 X1,X2,...] [--margin 0.03] [--joint 0.02] [--min-step 0.05] [--tau-max 20] [--mu 0.6]

@@ -9,7 +9,8 @@ exactly (:func:`semiquad.vhc.ideal_tracking.ideal_tracking` on that robot, any p
 an early turn, then judged here), every step lands with a gap <= 3 mm, every switch either reaches its
 surface or turns at most 2.5 mrad before it or where the next set's pose agrees within 5 mrad, and
 every profile check on the plant passes (contact, friction 0.6, 20 N m, joint range and speed,
-clearance): the tolerance the MuJoCo controller was measured to absorb (docs/mujoco.md, Session 9).
+clearance): the tolerance the MuJoCo controller was measured to absorb (docs/mujoco.md, "The gait
+under perfect tracking").
 
 Families (a front step, the hind step its mirror run from rest at the touchdown, like the thesis):
 - ``thesis``: linear C1, C2 (eq. 36; theta0, phi0 (4), thetap, phip (4) each, 20 parameters within
@@ -306,7 +307,7 @@ def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
     try:
         with np.errstate(all="ignore"):
             nominal = compute_gait(robot, gait, samples=101)
-    except (SemiQuadError, ValueError) as e:  # a bare ValueError: a NaN speed (docs/mujoco.md, Session 9)
+    except (SemiQuadError, ValueError) as e:  # a bare ValueError: a NaN speed
         if not isinstance(e, SemiQuadError):
             NAN_SPEED.append(np.asarray(x, dtype=float).copy())
         well = _alpha_guide(robot, gait, x[4]) if family is FAMILIES["zone"] else 5.0
@@ -323,7 +324,7 @@ def evaluate(robot: Robot, family: Family, x: Sequence[float], robots: list[Robo
     hard = 10.0 * (max(0.0, 0.7 - reach) + sum(max(0.0, xc_min - abs(v)) for v in rests) + max(0.0, 0.01 - span)
                    + max(0.0, 0.04 - steps) + max(0.0, 0.015 - lift) + max(0.0, 0.02 - lowest_joint(nominal)))
     hard += 0.1 * len(nominal.report.failures)
-    own = verdict(robot, nominal)  # the report does not check that a step's last segment lands (Session 9)
+    own = verdict(robot, nominal)  # also a step's last segment must land, within the walk's tolerance
     hard += 0.0 if own.ok else 1.0 + own.badness
     terms = {
         # the nominal report ok, every segment >= 10 mrad, step >= 0.04 m, lift >= 15 mm, knees/hips >= 20 mm

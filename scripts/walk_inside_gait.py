@@ -1,4 +1,4 @@
-"""Research (docs/mujoco.md, "Session 8: walking the COM-inside gait"): walk the COM-inside design of
+"""Research (docs/mujoco.md, "Why the thesis gait is this sensitive"): walk the COM-inside design of
 scripts/search_inside_gait.py with the walk's knobs, and log why it fails.
 
     python scripts/walk_inside_gait.py --x X1,X2,... [--steps 10] [--controller hybrid|segments]

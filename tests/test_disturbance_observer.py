@@ -65,7 +65,7 @@ def test_in_mujoco_the_observer_removes_most_of_a_mismatched_robots_y_error(plan
     support (both runs stand that long): the controller's y error (x_perp's y part, largest joint) is
     5x smaller with the observer (50 /s) than without (measured: RMS 8.3e-3 against 0.137 rad, 16x;
     at +-10 % sample 1 over the 0.34 s it lasts without: 10x). Then this robot walks 2 steps with the
-    observer and never lands without it (measured, docs/mujoco.md "Session 7")."""
+    observer and never lands without it (measured, docs/mujoco.md "Mismatched robots")."""
     import semiquad.engine.mujoco_walk as mw
 
     errors: list[float] = []

@@ -138,7 +138,7 @@ def test_the_ideal_landing_gap_predicts_the_mujoco_walk(semiquad_robot, nominal,
     """+-0.5 % robots in MuJoCo with the observer (50 /s), first step: the two whose ideal-tracking
     landing gap is 0 (robots 0 and 14) land it, the two with 14.7 and 21.5 mm (7 and 13) do not
     (measured on all 20: every robot with an ideal gap <= 3.1 mm walked 4 steps, every one with
-    >= 4.3 mm fell or slipped in step 0; docs/mujoco.md, "Session 9")."""
+    >= 4.3 mm fell or slipped in step 0; docs/mujoco.md, "The gait under perfect tracking")."""
     rows = {r["seed"]: r for r in ideal_tracking_study(20, size=0.005, robot=semiquad_robot, nominal=nominal)["rows"]}
     samples = draw_samples(20, size=0.005)
     for seed, lands in ((0, True), (14, True), (7, False), (13, False)):

@@ -213,7 +213,7 @@ def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
     the return gains, 8 mm double-support clearance): 20 steps 'ok', the steady step length (mean of
     steps 3-20) within 1 mm of the gait's, every slide under the limit. Measured over seeds 0-23:
     24 of 24 'ok', steady 0.33-1.02 mm (23 within 1 mm; seeds 0-11: 0.33-0.55 mm); the runs are
-    chaotic (docs/mujoco.md, "Session 8"), so this checks seed 0 only (0.52 mm)."""
+    chaotic (docs/mujoco.md, "Sensor noise"), so this checks seed 0 only (0.52 mm)."""
     from semiquad.engine.sensing import noisy_landing
 
     depth, direction = noisy_landing(1e-3, None, None, None)

@@ -178,7 +178,7 @@ def test_switch_just_short_of_a_turning_point(semiquad_robot, sets):
 
 # Constraint sets from scripts/search_inside_gait.py's parametrization (cubics q2..q5 of theta, rows
 # highest power first) on which the closed form once disagreed with time integration because its
-# 1e-3 rad splines did not resolve a = 2 beta / alpha (docs/mujoco.md, "Session 8"):
+# 1e-3 rad splines did not resolve a = 2 beta / alpha (found while searching gaits with polynomial sets):
 # alpha crosses zero 2 mrad past where the old closed form reported a turning point ...
 _RUNS_INTO_ALPHA_ZERO = (2.7031351596704773, [
     [732.2597446887919, -6197.554353833368, 17478.347051391735, -16423.40764784412],

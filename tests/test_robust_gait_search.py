@@ -1,4 +1,4 @@
-"""The README's session 9 research numbers (scripts/search_robust_gait.py): the gait families under
+"""The research numbers of docs/mujoco.md (scripts/search_robust_gait.py): the gait families under
 perfect tracking on the +-10 % robots, with the walk's measured tolerances (a 3 mm landing gap, a
 2.5 mrad switch shortfall)."""
 

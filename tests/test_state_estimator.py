@@ -116,7 +116,7 @@ def test_in_mujoco_the_estimate_of_the_single_support_is_several_times_closer_th
     in MuJoCo: the stance chain's theta and dtheta fed to the controller against the plant's true
     present state. Measured: theta errors 1.5e-4 rad against the raw measurement's 1.7e-3, dtheta
     2.5e-3 rad/s against 1.7e-2 (the present raw measurement, without the delay). Whether a noisy walk goes on
-    is chaotic (20 steps on 9 of 12 seeds, docs/mujoco.md "Session 7"); this is what the walks rest on."""
+    is chaotic (docs/mujoco.md, "Sensor noise"); this is what the walks rest on."""
     import semiquad.engine.sensing as sensing
 
     rows = []

@@ -107,8 +107,8 @@ class WalkPanel:
         gui = studio.server.gui
         with tab:
             gui.add_markdown("Walk the current gait on the full 7-DOF dynamics (controllers, impacts, double "
-                             "supports) or in MuJoCo (compliant contacts, control from measurements); the "
-                             "result line gives the walk's real-time factor. Play it in the Play tab "
+                             "supports) or in MuJoCo (compliant contacts, control from measurements; its "
+                             "result gives the real-time factor). Play it in the Play tab "
                              "(Show: walk).")
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0,

@@ -90,6 +90,8 @@ def _assert_diverged(run, words):
     assert run.summary.startswith("diverged: ")
     # the samples end before the divergence; periods only complete ones
     assert run.t.size == 0 or run.t[-1] <= float(run.reason.rsplit("t = ", 1)[1].split(" s")[0]) + 1e-9
+    # where: the last sample of the motion (semiquad.status)
+    assert run.where.t == (float(run.t[-1]) if run.t.size else 0.0) and run.where.step is None
 
 
 def test_leaving_the_theta_range_is_diverged(semiquad_robot, controller):

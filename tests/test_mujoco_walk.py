@@ -14,8 +14,8 @@ from semiquad.engine import EngineError, MujocoPlant, Push, walk_mujoco  # noqa:
 from semiquad.engine.mujoco_walk import LEAD_IN, LEAD_IN_MOST  # noqa: E402
 from semiquad.engine.robustness import Sample, draw_samples, perturbed_params, terrain_tiles  # noqa: E402
 from semiquad.engine.start import start_state  # noqa: E402
-from semiquad.model.floating import FloatingModel  # noqa: E402
 from semiquad.estimation import missed_landing  # noqa: E402
+from semiquad.model.floating import FloatingModel  # noqa: E402
 from semiquad.walk import design_walk, simulate_walk  # noqa: E402
 
 

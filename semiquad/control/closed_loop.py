@@ -24,6 +24,7 @@ from semiquad.control.controller import ClosedLoopError, Controller, TransverseC
 from semiquad.control.transverse import coordinates
 from semiquad.model.robot import Robot
 from semiquad.progress import Progress
+from semiquad.status import NOWHERE, Status, Where, check_status
 from semiquad.vhc.orbit import Orbit
 
 # --- simulation ---------------------------------------------------------------------------------------
@@ -50,7 +51,7 @@ class Limits(NamedTuple):
     evaluations: int = 20_000
 
 
-DIVERGED = "diverged"
+DIVERGED: Status = "diverged"
 
 
 class PeriodSummary(NamedTuple):
@@ -74,7 +75,8 @@ class ClosedLoopRun:
     tau (k,) (the controller's phase, NaN for controllers without one), periods (complete periods
     only), status: 'ok', 'diverged' (the samples end before the first one beyond :class:`Limits`, a
     non-finite state or theta outside the orbit's range) or 'failed' (the integrator stopped);
-    reason: why, empty when 'ok'.
+    reason: why, empty when 'ok'; where: the time of the last sample of a motion that did not end
+    'ok' (:mod:`semiquad.status`).
     """
 
     controller: str
@@ -86,8 +88,9 @@ class ClosedLoopRun:
     distance: NDArray[np.float64] = field(repr=False)
     tau: NDArray[np.float64] = field(repr=False)
     periods: tuple[PeriodSummary, ...]
-    status: str = "ok"
+    status: Status = "ok"
     reason: str = ""
+    where: Where = NOWHERE
 
     @property
     def I(self) -> NDArray[np.float64]:  # noqa: E743
@@ -162,7 +165,7 @@ class BatchRun(NamedTuple):
     t: NDArray[np.float64]
     q: NDArray[np.float64]
     dq: NDArray[np.float64]
-    status: tuple[str, ...]
+    status: tuple[Status, ...]
     reason: tuple[str, ...]
     valid: NDArray[np.int64]
 
@@ -246,7 +249,7 @@ def simulate_batch(
     X[:, bad0] = np.nan
     q, dq = X[..., :n], X[..., n:]
     valid, reasons = _verdicts(orbit, controller, sol.t, q, dq, limits)
-    status = [DIVERGED if r else "ok" for r in reasons]
+    status: list[Status] = [DIVERGED if r else "ok" for r in reasons]
     for i in np.flatnonzero(sol.stalled_from < valid_time(sol.t, valid)):
         valid[i] = int(np.searchsorted(sol.t, sol.stalled_from[i], side="right"))  # frozen from there on
         status[i] = "failed"
@@ -299,7 +302,9 @@ def simulate(
         tau = np.full(t.shape, np.nan)
     dist = orbit.distance(q, dq)
     summaries = _summaries(orbit.period, t, x, dist, u)
-    return ClosedLoopRun(controller.name, t, q, dq, u, x, dist, tau, summaries, run.status[0], run.reason[0])
+    status = check_status(run.status[0])
+    where = NOWHERE if status == "ok" else Where(t=float(t[-1]) if len(t) else 0.0)
+    return ClosedLoopRun(controller.name, t, q, dq, u, x, dist, tau, summaries, status, run.reason[0], where)
 
 
 def _summaries(T, t, x, dist, u) -> tuple[PeriodSummary, ...]:

@@ -32,6 +32,7 @@ import numpy as np
 
 from semiquad.model.robot import Robot
 from semiquad.model.symmetry import hind_step_robot
+from semiquad.status import NOWHERE, Status, Where
 from semiquad.vhc.constraints import ConstraintSet
 from semiquad.vhc.feasibility import FeasibilityReport, check_profile
 from semiquad.vhc.gait import GaitResult, SegmentResult
@@ -105,6 +106,20 @@ class IdealTracking:
     def kind(self) -> str:
         """The first failed step's kind (:class:`IdealStep`), 'ok' when every step is."""
         return next((s.kind for s in self.steps if not s.ok), "ok")
+
+    @property
+    def status(self) -> Status:
+        """'ok' when every designed step switched and landed on the plant, else 'failed'
+        (:mod:`semiquad.status`); ``kind`` says how."""
+        return "ok" if self.ok else "failed"
+
+    @property
+    def where(self) -> Where:
+        """The first failed step (0-based) and the label of its last segment."""
+        for i, s in enumerate(self.steps):
+            if not s.ok:
+                return Where(step=i, segment=s.segments[-1].label if s.segments else None)
+        return NOWHERE
 
     @property
     def landing_gaps(self) -> list[float]:

@@ -272,7 +272,7 @@ class Studio(ResultPublishing):
             self.gui_files = panels.build_files(gui)
         self.gui_plots = panels.build_plots(gui)
         self.playback = Playback(self.server, self.scene, self.gui_play, self._lock, self._snapshot,
-                                 on_cursor=self.show_cursor)
+                                 is_current=self.state.is_current, on_cursor=self.show_cursor)
         self.files = FilesTab(self, self.gui_files, robot_path=self.robot_path, robot_file=self._robot_file_label)
         self.sweep_panel = SweepPanel(self, sweep_tab)
         self.gui_play.source.on_update(  # a walk walks through the map: take it away
@@ -316,9 +316,10 @@ class Studio(ResultPublishing):
         self.structure.update(design)
         self._update_history()
         self._show_autosave_warning()
-        if hasattr(self, "sweep_panel"):
-            self.sweep_panel.design_changed()
-            self.region_panel.design_changed()
+        if hasattr(self, "sweep_panel"):  # every result on screen checks its stamp (studio.state.Stamp)
+            for part in (self.sweep_panel, self.region_panel, self.walk_panel, self.walk_panel.ideal,
+                         self.playback):
+                part.design_changed()
         self._submit(design, rev)
 
     def _rerun_controller(self) -> None:

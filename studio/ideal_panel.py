@@ -21,6 +21,7 @@ from semiquad.vhc import ideal_tracking
 from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
+from studio.state import Stamp, stale_html
 
 if TYPE_CHECKING:
     from viser import uplot
@@ -80,6 +81,7 @@ class IdealPanel:
         self.study: Callable[..., dict[str, Any]] | None = None  # the library's study, imported on first use
         # (tests may swap in a stand-in)
         self.report: dict[str, Any] | None = None
+        self.stamp: Stamp | None = None  # the design the report on the tab was computed for
         gui.add_markdown("**Mismatched robots, constraints held exactly.** Does the gait itself survive model "
                          "error? Each step on robots whose masses, inertias and COMs differ by up to the spread "
                          "(lengths a fifth of it), with perfect tracking: where the plant's own reduced dynamics "
@@ -89,9 +91,11 @@ class IdealPanel:
         self.start = gui.add_button("Check robots", icon=viser.Icon.CHECKLIST)
         self.stop = gui.add_button("Cancel check", icon=viser.Icon.PLAYER_STOP, disabled=True)
         self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
+        self.marker = gui.add_html("", visible=False)  # the check below is an older design's
         self.info = gui.add_markdown("no check yet")
         self.chart = panels.add_chart(gui, plots.empty_plot(LABELS), title="per robot: landing gap (0: touched down)",
                                       axis_titles=("robot", "gap [mm]"), aspect=1.6)
+        self.chart.visible = False  # no empty chart before the first check
         self.task = BackgroundTask("ideal", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
         self.start.on_click(on_click_run(self.start_check))
@@ -103,6 +107,7 @@ class IdealPanel:
             self.info.content = "check refused: the current design has no computed gait"
             return False
         robot, nominal = self.studio.robot, good.gait
+        stamp = Stamp(good.revision, good.design)
         n, size = int(self.robots.value), 0.01 * float(self.spread.value)
 
         def job(progress, cancel):
@@ -111,7 +116,8 @@ class IdealPanel:
 
                 self.study = ideal_tracking_study
             try:
-                return self.study(n, size=size, robot=robot, nominal=nominal, progress=progress, cancel=cancel)
+                return self.study(n, size=size, robot=robot, nominal=nominal, progress=progress,
+                                  cancel=cancel), stamp
             except Cancelled:
                 return None
 
@@ -125,16 +131,28 @@ class IdealPanel:
         self.progress.value = 100.0 * fraction  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.info.content = f"checking: {message} ..."
 
-    def _on_done(self, rep: dict[str, Any] | None, cancelled: bool) -> None:
+    def _on_done(self, out: tuple[dict[str, Any], Stamp] | None, cancelled: bool) -> None:
         with self.studio.server.atomic():
             self.progress.visible = False
             self.stop.disabled = True
-            if rep is None:
+            if out is None:
                 self.info.content = "check cancelled" + ("; the last check is kept" if self.report else "")
                 return
+            rep, self.stamp = out
             self.report = rep
             self.info.content = ideal_markdown(rep)
             panels.set_chart(self.chart, ideal_plot(rep))
+            self.design_changed()
+
+    def design_changed(self) -> None:
+        """The report on the tab is shown as current only while it is the current design's; else it is
+        marked and its chart hidden (see :class:`studio.state.Stamp`)."""
+        has = self.report is not None
+        current = has and self.studio.state.is_current(self.stamp)
+        with self.studio.server.atomic():
+            marker = stale_html("this check was", "check robots") if has and not current else ""
+            panels.assign(self.marker, content=marker, visible=bool(marker))
+            panels.assign(self.chart, visible=current)
 
     def _on_error(self, message: str) -> None:
         self.progress.visible = False

@@ -21,6 +21,7 @@ from studio.controller import ControllerResult
 from studio.panels import PlaybackPanel, status_html
 from studio.pipeline import FastResult
 from studio.scene import RobotScene, pose_at
+from studio.state import Stamp
 from studio.tracks import WalkTrack, make_track
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,7 @@ class Playback:
     """Posing and playing; ``snapshot()`` gives the current (good result, controller result)."""
 
     def __init__(self, server: viser.ViserServer, scene: RobotScene, gui: PlaybackPanel, lock: threading.RLock,
-                 snapshot: Snapshot, *,
+                 snapshot: Snapshot, *, is_current: Callable[[Stamp | None], bool] = lambda _s: True,
                  on_cursor: Callable[[float | None], None] = lambda _t: None):
         self.server, self.scene, self.gui, self._lock = server, scene, gui, lock
         self._snapshot = snapshot
@@ -42,11 +43,14 @@ class Playback:
         self._cl: tuple[ControllerResult, WalkTrack] | None = None
         self._com_x: float | None = None  # the COM's x at the last pose [m] (camera following)
         self.track: WalkTrack | None = None
+        self.track_stamp: Stamp | None = None  # the design the walk was walked for
+        self._is_current = is_current
         self.t = 0.0
         self._closed = threading.Event()
         gui.time.on_update(lambda _e: self.show_time(gui.time.value))
         gui.playing.on_update(lambda _e: setattr(gui.time, "disabled", bool(gui.playing.value)))
         gui.source.on_update(lambda _e: self._on_source())
+        self.offer()  # no walk yet: not offered
         self._thread = threading.Thread(target=self._loop, name="studio-playback", daemon=True)
         self._thread.start()
 
@@ -76,7 +80,7 @@ class Playback:
             self.t = float(t)
             good, ctrl = self._snapshot()
             src = self.gui.source.value
-            track = self.track if src == "walk" else (self._closed_loop(ctrl) if src == "closed loop" else None)
+            track = self._walk() if src == "walk" else (self._closed_loop(ctrl) if src == "closed loop" else None)
             if good is None and track is None:
                 return
             mu = good.design.mu if good is not None else 0.5
@@ -94,6 +98,9 @@ class Playback:
                     self.scene.set_overlays(ov[0], ov[1], ov[2], mu)
                     if track is not None:
                         self._follow(float(ov[0][0]))
+
+    def _walk(self) -> WalkTrack | None:
+        return self.track if self._is_current(self.track_stamp) else None
 
     def _closed_loop(self, ctrl: ControllerResult | None) -> WalkTrack | None:
         """The closed-loop run as a track (made once per run)."""
@@ -116,12 +123,23 @@ class Playback:
                 continue
             client.camera.position = pos + (x - last, 0.0, 0.0)  # look_at moves with it
 
-    def set_track(self, track: WalkTrack | None) -> None:
-        """A walk finished: play it when the source is 'walk'."""
-        self.track = track
+    def set_track(self, track: WalkTrack | None, stamp: Stamp | None = None) -> None:
+        """A walk finished (for the design ``stamp``): play it when the source is 'walk'."""
+        self.track, self.track_stamp = track, stamp
+        self.offer()
         self.fit_time_slider()
         if self.gui.source.value == "walk":
             self.show_time(self.t)
+
+    def offer(self) -> None:
+        """The 'Show' choices: the gait, the closed loop, and the walk only while it is the current design's
+        (a stale walk is not offered; showing it falls back to the gait)."""
+        walk_ok = self.track is not None and self._is_current(self.track_stamp)
+        options = ("gait", "closed loop") + (("walk",) if walk_ok else ())
+        if tuple(self.gui.source.options) != options:
+            self.gui.source.options = options  # a value no longer offered becomes 'gait' (its callback runs)
+
+    design_changed = offer  # every design change: the walk may have become stale (or current again)
 
     def fit_time_slider(self) -> None:
         """The time slider spans the source shown."""
@@ -129,7 +147,8 @@ class Playback:
             good, ctrl = self._snapshot()
             t = self.gui.time
             self._com_x = None  # a new source: the camera follows from where it is
-            if self.gui.source.value == "walk" and self.track is not None:
+            if self.gui.source.value == "walk" and self._walk() is not None:
+                assert self.track is not None
                 t.max = max(0.01, round(self.track.duration, 2))
             elif self.gui.source.value == "closed loop" and ctrl is not None and ctrl.duration > 0:
                 t.max = max(0.01, round(ctrl.duration, 2))
@@ -144,7 +163,7 @@ class Playback:
         note = ""
         if src == "closed loop" and ctrl is None:
             note = "closed-loop playback: no closed-loop run (controller not available)"
-        if src == "walk" and self.track is None:
+        if src == "walk" and self._walk() is None:
             note = "walk playback: no walk yet (run one in the Walk tab)"
         self.gui.note.content = status_html(note, "info", element_id="sq-play-note") if note else ""
         self.fit_time_slider()
@@ -154,7 +173,7 @@ class Playback:
         src = self.gui.source.value
         if src == "closed loop" and ctrl is not None:
             return ctrl.duration
-        if src == "walk" and self.track is not None:
+        if src == "walk" and self.track is not None and self._walk() is not None:
             return self.track.duration
         return good.gait.period
 

@@ -204,6 +204,29 @@ def read_session(path: Path) -> Session | None:
     return session
 
 
+@dataclass(frozen=True)
+class Stamp:
+    """What a shown result was computed for: the design and its revision. The one rule of the studio:
+    a result (plot, table, verdict, playable track) is shown as current only while
+    :meth:`StudioState.is_current` holds for its stamp; otherwise it is marked stale (:func:`stale_html`)
+    or hidden, and the Play tab does not offer it."""
+
+    revision: int
+    design: Design
+
+
+STALE_CLASS = "sq-stale"  # the marker's class in the page
+
+
+def stale_html(what: str, action: str) -> str:
+    """The marker above a result computed for an older design (red, one style everywhere)."""
+    import html
+
+    return (f'<div class="{STALE_CLASS}" data-kind="error" style="font-size:0.85em;color:#b00020;'
+            f'font-weight:bold;white-space:normal">older design: {html.escape(what)} computed before the last '
+            f'change; {html.escape(action)} again for the current one</div>')
+
+
 class StudioState:
     """The current design with undo / redo / reset and autosave; thread-safe.
 
@@ -241,6 +264,19 @@ class StudioState:
     def loaded(self) -> Design:
         with self._lock:
             return self._loaded
+
+    def stamp(self) -> Stamp:
+        """The current design and revision, for a result computed now."""
+        with self._lock:
+            return Stamp(self.revision, self._design)
+
+    def is_current(self, stamp: Stamp | None) -> bool:
+        """Whether a result stamped ``stamp`` shows the current design (an undo back to that design makes
+        it current again)."""
+        if stamp is None:
+            return False
+        with self._lock:
+            return stamp.revision == self.revision or stamp.design == self._design
 
     def can_undo(self) -> bool:
         with self._lock:

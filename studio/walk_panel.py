@@ -30,6 +30,7 @@ from studio import panels, plots
 from studio.background import BackgroundTask
 from studio.host import PanelHost, on_click_run
 from studio.ideal_panel import IdealPanel
+from studio.state import Stamp, stale_html
 from studio.tracks import WalkTrack, make_track, measured_track
 
 __all__ = ["WalkPanel", "WalkTrack"]
@@ -94,11 +95,13 @@ def controller_summary(plan: walk.WalkPlan) -> str:
 class WalkPanel:
     """The Walk tab's handles and logic (see the module docstring)."""
 
-    def __init__(self, studio: PanelHost, tab: Any, *, on_track: Callable[[WalkTrack | None], None] = lambda _t: None):
+    def __init__(self, studio: PanelHost, tab: Any, *,
+                 on_track: Callable[[WalkTrack | None, Stamp | None], None] = lambda _t, _s: None):
         self.studio = studio
-        self._on_track = on_track  # the Play tab takes each finished walk
+        self._on_track = on_track  # the Play tab takes each finished walk with the design it walked
         self.result: walk.WalkResult | None = None
         self.track: WalkTrack | None = None
+        self.stamp: Stamp | None = None  # the design the walk on the tab was walked for
         self._plan: tuple[Any, walk.WalkPlan] | None = None  # (design, plan)
         self.simulate = walk.simulate_walk  # tests may swap in a smaller simulation
         self.mujoco_result: Any = None  # the last MuJoCo walk (semiquad.engine.records.MujocoWalkResult)
@@ -133,11 +136,13 @@ class WalkPanel:
             self.start = gui.add_button("Walk", icon=viser.Icon.WALK)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
+            self.marker = gui.add_html("", visible=False)  # the walk below is an older design's
             self.info = gui.add_markdown("no walk yet")
             self.table = gui.add_markdown("")
             pd = plots.empty_plot(("step", "step length [cm]", "single support [s]"))
             self.chart = panels.add_chart(gui, pd, title="per step (dashed: the gait's nominal)",
                                           axis_titles=("step", "length [cm], time [s]"), aspect=1.6)
+            self.chart.visible = False  # no empty chart before the first walk
             self.ideal = IdealPanel(studio, gui)  # the same gait on mismatched robots, perfect tracking
         self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
@@ -167,6 +172,7 @@ class WalkPanel:
         depth = 1e-3 * float(self.landing.value)
         direction = AIM_DIRECTIONS[self.aim.value]
         key = (good.design, kind, depth, direction)
+        stamp = Stamp(good.revision, good.design)
 
         def job(progress, cancel):
             if cached is not None and cached[0] == key:
@@ -185,11 +191,11 @@ class WalkPanel:
                     self.simulate_mujoco = walk_mujoco
                 mres = self.simulate_mujoco(plan, steps, noise=noise, delay=delay, cancel=cancel,
                                             progress=lambda f, msg: progress(0.1 + 0.9 * f, f"MuJoCo: {msg}"))
-                return None if mres.status == "cancelled" else (mres, plan)
+                return None if mres.status == "cancelled" else (mres, plan, stamp)
             q_off = None if offset is None else walk.lifting_offset(plan, offset)  # the foot rises
             res = self.simulate(plan, steps, q_offset=q_off, cancel=cancel,
                                 progress=lambda f, msg: progress(0.1 + 0.9 * f, msg))
-            return None if res.status == "cancelled" else (res, plan)
+            return None if res.status == "cancelled" else (res, plan, stamp)
 
         self.progress.value, self.progress.visible = 0.0, True  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.stop.disabled = False
@@ -201,7 +207,7 @@ class WalkPanel:
         self.progress.value = 100.0 * fraction  # type: ignore[misc]  # viser setter: python/mypy#1465
         self.info.content = f"walking: {message} ..."
 
-    def _on_done(self, out: tuple[Any, walk.WalkPlan] | None, cancelled: bool) -> None:
+    def _on_done(self, out: tuple[Any, walk.WalkPlan, Stamp] | None, cancelled: bool) -> None:
         with self.studio.server.atomic():
             self.progress.visible = False
             self.stop.disabled = True
@@ -209,14 +215,28 @@ class WalkPanel:
                 kept = self.result is not None or self.mujoco_result is not None
                 self.info.content = "walk cancelled" + ("; the last walk is kept" if kept else "")
                 return
-            res, plan = out
+            res, plan, stamp = out
             if len(res.t) < 2:
                 raise walk.WalkError(f"the walk produced no motion ({res.status})")
+            self.stamp = stamp
             if not isinstance(res, walk.WalkResult):  # a MuJoCo walk
                 self._show_mujoco(res, plan)
             else:
                 self._show_model(res, plan)
-        self._on_track(self.track)
+            self.design_changed()  # the design may have changed while it walked
+        self._on_track(self.track, self.stamp)
+
+    def design_changed(self) -> None:
+        """The design changed (or a walk finished): the walk on the tab is shown as current only while it
+        is the current design's (:meth:`StudioState.is_current`); else it is marked and its table and
+        chart hidden (the Play tab stops offering it)."""
+        has = self.track is not None
+        current = has and self.studio.state.is_current(self.stamp)
+        with self.studio.server.atomic():
+            marker = stale_html("this walk was", "walk") if has and not current else ""
+            panels.assign(self.marker, content=marker, visible=bool(marker))
+            panels.assign(self.table, visible=current)
+            panels.assign(self.chart, visible=current)
 
     def _show_model(self, res: walk.WalkResult, plan: walk.WalkPlan) -> None:
         """A walk on the own model on the tab (called inside the server's atomic block)."""

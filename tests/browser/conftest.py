@@ -57,3 +57,21 @@ def shared(browser, browser_context_args, studio):
     open_studio(page, studio)
     yield context, page
     context.close()
+
+
+@pytest.fixture
+def fresh(studio, shared):
+    """The module's studio back at the shipped gait, idle."""
+    studio.reset()
+    assert studio.wait_idle(120)
+    return studio
+
+
+@pytest.fixture
+def page(shared, fresh):
+    """The shared page on the Tune tab, showing the shipped gait."""
+    _, page = shared
+    page.get_by_role("tab", name="Tune").click()
+    page.wait_for_function("() => document.querySelector('[role=\"slider\"]')"
+                           ".getAttribute('aria-valuenow') === '2.895'", timeout=60_000)
+    return page

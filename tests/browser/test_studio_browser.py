@@ -7,43 +7,16 @@ from __future__ import annotations
 
 import io
 import json
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from studio_page import open_studio
+from studio_page import open_studio, wait_for
 
 FINGERPRINT = """([u, k]) => { const c = window.__viserTestpoints.uplots[u].chart; let s = 0;
   for (const v of c.data[k]) { if (Number.isFinite(v)) s += v; } return s; }"""
 QUAT = """(name) => { const q = window.__viserMutable.nodeRefFromName[name].quaternion;
   return [q.w, q.x, q.y, q.z]; }"""
-
-
-@pytest.fixture
-def fresh(studio, shared):
-    studio.reset()
-    assert studio.wait_idle(120)
-    return studio
-
-
-@pytest.fixture
-def page(shared, fresh):
-    _, page = shared
-    page.get_by_role("tab", name="Tune").click()
-    page.wait_for_function("() => document.querySelector('[role=\"slider\"]')"
-                           ".getAttribute('aria-valuenow') === '2.895'", timeout=60_000)
-    return page
-
-
-def wait_for(pred, timeout: float = 60.0) -> None:
-    """Wait until ``pred()`` holds (server state reached by websocket messages)."""
-    deadline = time.monotonic() + timeout
-    tick = threading.Event()
-    while not pred():
-        assert time.monotonic() < deadline, "timed out waiting for the studio's state"
-        tick.wait(0.02)
 
 
 def uuid(studio, name: str) -> str:
@@ -239,8 +212,7 @@ def test_synthesis_and_walk_tabs_render_and_run(page, fresh):
     page.wait_for_function("() => document.body.innerText.includes('reduced q max')", timeout=60_000)
     page.get_by_role("tab", name="Walk").click()
     page.wait_for_function("() => document.body.innerText.includes('Walk the current gait')", timeout=60_000)
-    page.wait_for_function("() => document.body.innerText.includes('lifting the foot')"
-                           " && document.body.innerText.includes('per step (dashed')", timeout=60_000)
+    page.wait_for_function("() => document.body.innerText.includes('lifting the foot')", timeout=60_000)
     page.get_by_role("button", name="Check robots").click()  # the gait on 50 mismatched robots, perfect tracking
     page.wait_for_function("() => document.body.innerText.includes('switched and landed on')", timeout=60_000)
     assert fresh.walk_panel.ideal.report is not None and fresh.walk_panel.ideal.report["samples"] == 50
@@ -270,8 +242,8 @@ def test_the_walk_overlays_follow_the_stance_foot_and_the_camera_follows(page, f
     t = np.linspace(0.0, 1.0, 41)
     points = P0[None] + (0.3 * t)[:, None, None] * np.array([1.0, 0.0])
     track = make_track(fresh.robot.params, t, points)
+    fresh.playback.set_track(track, fresh.state.stamp())  # a walk of the current design: offered
     fresh.gui_play.source.value = "walk"
-    fresh.playback.set_track(track)
     fresh.gui_play.time.value = 0.0
     com_x = "() => window.__viserMutable.nodeRefFromName['/overlays/com'].position.x"
     cam = "() => { const p = window.__viserMutable.camera.position; return [p.x, p.y, p.z]; }"

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import viser
 from viser import uplot
 
@@ -275,10 +276,12 @@ CHARTS = (
     ("friction", "friction ratio |Fx|/Fy vs mu", ("t [s]", "ratio [-]"), ("t [s]", "|Fx|/Fy", "mu")),
     ("torques", "nominal torques, eq. (13)", ("t [s]", "torque [N m]"), ("t [s]", "tau")),
     ("swing", "swing foot height", ("t [s]", "height [mm]"), ("t [s]", "height")),
-    ("convergence", "closed loop: |x_perp|, I, |y|", ("t [s]", "norm [-]"), ("t [s]", "|x_perp|", "I", "|y|")),
+    ("convergence", "closed loop: log10 |x_perp|, log10 |y| (left), I (right)", ("t [s]", "norm [-]"),
+     ("t [s]", "|x_perp|", "I", "|y|")),
 )
 TAB_OF = {"portrait": 0, "alpha": 0, "beta": 0, "gamma": 0, "forces": 1, "friction": 1, "torques": 1,
           "swing": 1, "convergence": 3}
+PADDING = (14, 16, 0, 0)  # [px] top, right (room for the top and last tick labels), bottom, left (axes)
 LEGEND: uplot.Legend = {"show": True, "live": True}  # each series named; values at the cursor on hover
 
 
@@ -314,7 +317,7 @@ def add_chart(gui: viser.GuiApi, pd: plots.PlotData, *, title: str, axis_titles:
     """A uPlot chart with axis titles, a legend and fixed scales."""
     scales = pd.scales if pd.scales and "y" in pd.scales else plots.fitted_scales(pd.data)
     return gui.add_uplot(pd.data, pd.series, title=title, aspect=aspect, legend=legend or LEGEND, scales=scales,
-                         axes=axes(*axis_titles))
+                         axes=axes(*axis_titles), padding=PADDING)
 
 
 def build_plots(gui: viser.GuiApi) -> PlotsPanel:
@@ -334,6 +337,19 @@ def build_plots(gui: viser.GuiApi) -> PlotsPanel:
                 if TAB_OF[name] != k:
                     continue
                 portrait = name == "portrait"
+                if name == "convergence":  # two y axes: |x_perp|, |y| in decades (left), I signed (right)
+                    pd = plots.convergence(np.array([0.0, 1.0]), np.full(2, np.nan), np.full(2, np.nan),
+                                           np.full(2, np.nan))
+                    font = "11px sans-serif"
+                    charts[name] = gui.add_uplot(
+                        pd.data, pd.series, title=title, aspect=1.6, legend=LEGEND, scales=pd.scales, padding=PADDING,
+                        axes=(axes(*axis_titles)[0],
+                              {"scale": "y", "label": "log10 |x_perp|, log10 |y|", "labelSize": 18,
+                               "labelFont": font, "font": font, "size": 56},
+                              {"scale": "I", "side": 1, "label": "I (signed, scale in legend)", "labelSize": 18,
+                               "labelFont": font, "font": font, "size": 52, "grid": {"show": False}}))
+                    charts[name].visible = False  # shown with a controller of the current design
+                    continue
                 charts[name] = add_chart(gui, plots.empty_plot(labels), title=title, axis_titles=axis_titles,
                                          aspect=1.1 if portrait else 1.6,
                                          legend={"show": False} if portrait else None)

@@ -132,10 +132,12 @@ class Playback:
             self.show_time(self.t)
 
     def offer(self) -> None:
-        """The 'Show' choices: the gait, the closed loop, and the walk only while it is the current design's
-        (a stale walk is not offered; showing it falls back to the gait)."""
+        """The 'Show' choices: the gait, and the closed loop and the walk only while they are the current
+        design's (an older one is not offered; showing it falls back to the gait)."""
         walk_ok = self.track is not None and self._is_current(self.track_stamp)
-        options = ("gait", "closed loop") + (("walk",) if walk_ok else ())
+        _, ctrl = self._snapshot()  # the controller's run is the current design's (None after any change)
+        loop_ok = ctrl is not None and ctrl.duration > 0
+        options = ("gait",) + (("closed loop",) if loop_ok else ()) + (("walk",) if walk_ok else ())
         if tuple(self.gui.source.options) != options:
             self.gui.source.options = options  # a value no longer offered becomes 'gait' (its callback runs)
 

@@ -99,6 +99,8 @@ class ResultPublishing:
             key = neighbour_key(fast)
             nb = self.neighbours if self.neighbours is not None and key == self._nb_key else None
             self.good, self.neighbours, self.control = fast, nb, None
+            if self._controller_reason is None:  # the last controller is an older design's: not shown
+                self._controller_absent("Floquet multipliers: computing for the current design (background) ...")
             self._nb_key = key if nb is not None else None
             self.stale, self.failure = False, None
             res = fast.gait
@@ -145,6 +147,8 @@ class ResultPublishing:
                         list(self.good.gait.report.checks), stale=True)
                 self.gui_status.progress.visible = False
                 self._busy("")
+                if self._controller_reason is None:
+                    self._controller_absent("Floquet multipliers: none (the current design has no computed gait)")
                 if self.good is not None and self._scene_of is not self.good:  # its scene was skipped
                     self._publish_scene(self.good)
             self.published = rev
@@ -246,6 +250,7 @@ class ResultPublishing:
                     if current():
                         self.gui_plots.controller_note.content = f"controller diagnosis: {e}"
                         self.gui_ctrl.info.content = f"controller diagnosis: {e}"
+                        self._controller_absent("Floquet multipliers: none (no controller for this design)")
                         self._set_status(f"{self.status[0]}; controller: {e}", "error")
         with self._lock:
             if not current():
@@ -253,17 +258,27 @@ class ResultPublishing:
             if ctrl is not None:
                 self.control = ctrl
                 self._set_chart("convergence", plots.convergence(ctrl.t, ctrl.xperp_norm, ctrl.I, ctrl.y_norm))
+                panels.assign(self.gui_plots.charts["convergence"], visible=True)
                 self.gui_plots.multipliers.content = multipliers_markdown(ctrl.multipliers)
                 note = (f"controller on {ctrl.set_name}'s orbit: Q = {fast.design.Q:.3g} x default, "
                         f"R = {fast.design.R:.3g} x default; closed-loop run {ctrl.duration:.2f} s ({ctrl.status})")
                 self.gui_plots.controller_note.content = note
                 self.gui_ctrl.info.content = note
+                self.playback.offer()  # the closed loop of the current design
                 self.playback.fit_time_slider()  # the closed-loop run's length when it is shown
             self.gui_status.progress.value = 100.0
             self.gui_status.progress.visible = False
             self._busy("")
             self.slow_published = fast.revision
 
+
+    def _controller_absent(self, verdict: str) -> None:
+        """No controller of the current design (yet): its verdict says so, the older convergence chart is
+        hidden and the Play tab stops offering the older closed loop (lock held)."""
+        chart_wire.set_plain(self.gui_plots.multipliers, "content", verdict) \
+            if self.gui_plots.multipliers.content != verdict else None
+        panels.assign(self.gui_plots.charts["convergence"], visible=False)
+        self.playback.offer()
 
     def _offer_sets(self, fast: FastResult) -> None:
         """The Control tab's set choice lists the gait's sets (mirrored ones included), keeping the choice."""

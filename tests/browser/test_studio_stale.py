@@ -26,7 +26,7 @@ def test_a_walk_and_a_robot_check_go_stale_on_an_edit_and_play_stops_offering_th
     page.wait_for_function("() => document.body.innerText.includes('robots at +-10 %')", timeout=60_000)
     assert visible_stale(page) == []
     page.get_by_role("tab", name="Play").click()
-    assert dropdown_options(page, "Show") == ["gait", "closed loop", "walk"]
+    assert dropdown_options(page, "Show") == ["gait", "walk"]  # no controller in this studio
 
     page.get_by_role("tab", name="Tune").click()
     s = page.locator('[role="slider"]').nth(0)  # C1 theta0
@@ -42,12 +42,12 @@ def test_a_walk_and_a_robot_check_go_stale_on_an_edit_and_play_stops_offering_th
     assert not page.get_by_text("per step (dashed").is_visible()  # the old walk's chart is hidden
     assert not page.get_by_text("max torque [N m]").is_visible()  # and its table
     page.get_by_role("tab", name="Play").click()
-    assert dropdown_options(page, "Show") == ["gait", "closed loop"]
+    assert dropdown_options(page, "Show") == ["gait"]
 
     fresh.undo()  # back to the walked design: its walk is current again
     assert fresh.wait_idle(120)
     page.get_by_role("tab", name="Walk").click()
     page.wait_for_function(f"() => ({STALE})().length === 0", timeout=30_000)
     page.get_by_role("tab", name="Play").click()
-    assert dropdown_options(page, "Show") == ["gait", "closed loop", "walk"]
+    assert dropdown_options(page, "Show") == ["gait", "walk"]  # no controller in this studio
     page.get_by_role("tab", name="Tune").click()

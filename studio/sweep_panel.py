@@ -141,7 +141,14 @@ class SweepPanel:
         except SemiQuadError as e:
             self.info.content = f"sweep refused: {e}"
             return False
-        robot, mu = self.studio.robot, self.studio.state.design.mu
+        D = np.round(D, 6)  # the values a loaded cell gets (load_cell): the verdict is that design's
+        design = self.studio.state.design
+        robot, mu = self.studio.robot, design.mu
+        try:
+            gait = design.to_gait()  # each cell is judged as the whole gait it would load
+        except SemiQuadError as e:
+            self.info.content = f"sweep refused: the current design is not a gait ({e})"
+            return False
 
         def job(progress, cancel):
             import time
@@ -151,7 +158,7 @@ class SweepPanel:
             try:
                 table = sweep.run_sweep(robot, names, D, base=base, executor=self._executor(),
                                         chunk=max(1, len(D) // 20), mu=mu, cancel=cancel,
-                                        progress=progress)
+                                        progress=progress, gait=gait, set_name=set_name)
             except cf.BrokenExecutor as e:
                 self._drop_pool()  # the next run starts fresh worker processes
                 raise sweep.SweepError(f"the sweep's worker processes died ({e}); run it again") from None
@@ -176,7 +183,8 @@ class SweepPanel:
             self.progress.visible = False
             self.stop.disabled = True
             self.info.content = (f"{'cancelled: ' if not t.complete else ''}{done}/{len(t.errors)} designs of "
-                                 f"{run.set_name} in {run.elapsed:.2f} s; {ok} feasible")
+                                 f"{run.set_name} in {run.elapsed:.2f} s; {ok} feasible (each cell judged as "
+                                 f"the whole gait it loads, by the Checks tab's checks)")
             xs, ys, _, _ = t.slice2d(run.x, run.y, "period")
             self.cell_x.max, self.cell_y.max = max(1, len(xs) - 1), max(1, len(ys) - 1)
             self.cell_x.disabled = self.cell_y.disabled = False
@@ -238,7 +246,12 @@ class SweepPanel:
         if not err and not osc[j, i]:
             err = "no oscillation: no turning point, nothing to load"
         elif not err and not feas[j, i]:
-            err = "infeasible"
+            failed = t.column("gait_failed")[r]
+            first = t.verdicts[r] if t.verdicts else ""
+            err = (f"infeasible: the whole gait fails {failed:.0f} check(s); first: {first}" if first
+                   else "infeasible")
+        elif not err:
+            err = "feasible: the whole gait passes every check"
         v = Z[j, i]
         self.cell.content = (f"cell ({i}, {j}): {self.run.x} = {xs[i]:.4f}, {self.run.y} = {ys[j]:.4f}; "
                              f"{self.value.value} = {v:.4g}" + (f" ({err})" if err else "")

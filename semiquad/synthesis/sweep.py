@@ -10,6 +10,13 @@ turning point [rad], and the feasibility margins of :func:`~semiquad.vhc.feasibi
 satisfied). A design that cannot be solved (alpha vanishes, theta0 an equilibrium) gets NaNs and
 its error message.
 
+Given a whole ``gait`` and the name of the swept set in it, each design that oscillates is also
+judged as the gait it makes (the set replaced, a first segment that starts at the set's theta0
+moved with it) by :func:`~semiquad.vhc.gait.compute_gait`'s feasibility report, the one verdict of
+the studio's Checks: column ``gait_failed`` counts its failed checks (NaN when not judged or when
+the gait cannot be computed; then the error names why), :attr:`SweepTable.verdicts` names the first
+failure, and :attr:`SweepTable.feasible` is that verdict.
+
 The designs run in chunks on a concurrent.futures-style executor: a local process pool by default
 (``workers`` processes, started by forkserver: never a fork of the caller's threads), any object
 with ``submit(fn, *args) -> future`` (a ``concurrent.futures.Executor`` or a
@@ -38,12 +45,14 @@ from semiquad.parallel import run_tasks
 from semiquad.progress import Progress, report
 from semiquad.vhc.constraints import ConstraintError, ConstraintSet, linear_constraints
 from semiquad.vhc.feasibility import check_profile
-from semiquad.vhc.gait import C1_DEFINITION
+from semiquad.vhc.gait import C1_DEFINITION, Gait, compute_gait
 from semiquad.vhc.profile import profile
 from semiquad.vhc.reduced import ReducedDynamicsError, half_swing
 
 MARGINS = ("contact", "friction", "clearance", "joint range", "joint speed", "torque")
-COLUMNS = ("oscillates", "period", "turning", "half_period") + tuple("margin_" + m.replace(" ", "_") for m in MARGINS)
+COLUMNS = (("oscillates", "period", "turning", "half_period") + tuple("margin_" + m.replace(" ", "_") for m in MARGINS)
+           + ("gait_failed",))
+GAIT_SAMPLES = 81  # samples per segment of a judged gait: the studio's (the same checks, the same margins)
 
 
 class SweepError(SemiQuadError, ValueError):
@@ -103,15 +112,42 @@ def _robot(params: RobotParams) -> Robot:
     return _ROBOTS[key]
 
 
+def design_gait(gait: Gait, set_name: str, cs: ConstraintSet, base_theta0: float, theta0: float) -> Gait:
+    """The gait with set ``set_name`` replaced by ``cs``; a first segment of that set that started at the
+    base's theta0 starts at the design's ``theta0`` (as the studio's loaded design does)."""
+    import dataclasses
+
+    sets = dict(gait.sets)
+    sets[set_name] = cs
+    segs = list(gait.segments)
+    s0 = segs[0]
+    if s0.set == set_name and not s0.mirrored and s0.start_theta is not None and math.isclose(
+            s0.start_theta, base_theta0, rel_tol=0, abs_tol=1e-9):
+        segs[0] = dataclasses.replace(s0, start_theta=theta0)
+    return dataclasses.replace(gait, sets=sets, segments=tuple(segs))
+
+
+def _judge_gait(robot: Robot, gait: Gait) -> tuple[float, str, str]:
+    """(failed checks, first failure, error) of a whole gait."""
+    try:
+        res = compute_gait(robot, gait, samples=GAIT_SAMPLES)
+    except SemiQuadError as e:
+        return np.nan, "", f"the whole gait cannot be computed: {e}"
+    bad = res.report.failures
+    first = f"{bad[0].where} {bad[0].name}: {bad[0].message}" if bad else ""
+    return float(len(bad)), first, ""
+
+
 def evaluate_designs(
     params: RobotParams, base: Mapping[str, Any], names: Sequence[str], designs: npt.ArrayLike,
-    search: float = 0.6, mu: float = 0.6,
-) -> tuple[NDArray[np.float64], list[str]]:
-    """Rows (m, len(COLUMNS)) and error messages ('' if none) for designs (m, k); runs in a worker."""
+    search: float = 0.6, mu: float = 0.6, gait: Gait | None = None, set_name: str = "",
+) -> tuple[NDArray[np.float64], list[str], list[str]]:
+    """Rows (m, len(COLUMNS)), error messages and verdicts ('' if none) for designs (m, k); runs in a worker."""
     robot = _robot(params)
     D = np.atleast_2d(np.asarray(designs, dtype=float))
     out = np.full((D.shape[0], len(COLUMNS)), np.nan)
-    errors = []
+    errors: list[str] = []
+    verdicts: list[str] = []
     for r, vals in enumerate(D):
         try:
             d = _definition(base, names, vals)
@@ -119,6 +155,7 @@ def evaluate_designs(
             sw = half_swing(robot, cs, d["theta0"], search=search)
         except (ReducedDynamicsError, ConstraintError) as e:
             errors.append(str(e))
+            verdicts.append("")
             continue
         osc = sw.end == "turning"
         out[r, 0] = 1.0 if osc else 0.0
@@ -131,8 +168,14 @@ def evaluate_designs(
             for j, m in enumerate(MARGINS):
                 v = got.get(m, np.nan)
                 out[r, 4 + j] = v if math.isfinite(v) else np.nan
-        errors.append("")
-    return out, errors
+        error, verdict = "", ""
+        if osc and gait is not None:
+            mine = linear_constraints(**d, name=gait.sets[set_name].name)
+            g = design_gait(gait, set_name, mine, float(base["theta0"]), d["theta0"])
+            out[r, COLUMNS.index("gait_failed")], verdict, error = _judge_gait(robot, g)
+        errors.append(error)
+        verdicts.append(verdict)
+    return out, errors, verdicts
 
 
 def csv_number(v: float, digits: int = 12) -> str:
@@ -162,6 +205,8 @@ class SweepTable:
     errors: tuple[str, ...] = field(repr=False)
     base: Mapping[str, Any] = field(repr=False)
     complete: bool = True
+    verdicts: tuple[str, ...] = field(default=(), repr=False)  # per design, the whole gait's first failure
+    judged: str = "swing"  # 'swing' (the set's swing from rest) or 'gait' (the whole gait's report)
 
     def column(self, name: str) -> NDArray[np.float64]:
         """A parameter's or a result column's values, shape (m,)."""
@@ -173,9 +218,13 @@ class SweepTable:
 
     @property
     def feasible(self) -> NDArray[np.bool_]:
-        """Oscillates and every margin >= 0, shape (m,)."""
-        M = self.values[:, 4:]
-        return (self.values[:, 0] == 1.0) & np.all(np.nan_to_num(M, nan=-1.0) >= 0, axis=1)
+        """Per design, shape (m,): with a judged gait, the gait's report has no failure; else the set
+        oscillates and every margin of its swing is >= 0."""
+        osc = self.values[:, 0] == 1.0
+        if self.judged == "gait":
+            return osc & (self.column("gait_failed") == 0.0)
+        M = self.values[:, 4:4 + len(MARGINS)]
+        return osc & np.all(np.nan_to_num(M, nan=-1.0) >= 0, axis=1)
 
     def constraints(self, i: int, name: str = "") -> ConstraintSet:
         """Design i as a constraint set (for the studio: click a cell, load that design)."""
@@ -223,11 +272,15 @@ def run_sweep(
     mu: float = 0.6,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
+    gait: Gait | None = None,
+    set_name: str = "",
 ) -> SweepTable:
     """Evaluate designs (m, len(names)) of linear constraints (see the module docstring).
 
     Args:
         base: the definition the designs modify (default C1, eq. 37).
+        gait, set_name: judge each design as this gait with set ``set_name`` replaced (the verdict of
+            :attr:`SweepTable.feasible`); None: the set's swing from rest alone.
         executor: None (a local process pool of ``workers`` processes, created and shut down here),
             ``"serial"``, or an object with ``submit`` (concurrent.futures Executor, dask Client).
         chunk: designs per task.
@@ -238,6 +291,8 @@ def run_sweep(
     for nm in names:
         if nm not in valid:
             raise SweepError(f"unknown parameter {nm!r}; expected one of {list(valid)}")
+    if gait is not None and set_name not in gait.sets:
+        raise SweepError(f"set_name: expected one of the gait's sets {sorted(gait.sets)}, found {set_name!r}")
     D = np.atleast_2d(np.asarray(designs, dtype=float))
     if D.ndim != 2 or D.shape[1] != len(names):
         raise SweepError(f"designs: expected shape (m, {len(names)}), found {D.shape}")
@@ -245,17 +300,19 @@ def run_sweep(
     pieces = [(a, min(a + chunk, m)) for a in range(0, m, max(1, chunk))]
     values = np.full((m, len(COLUMNS)), np.nan)
     errors = ["not run"] * m
+    verdicts = [""] * m
     args = (robot.params, base, names)
     complete = True
 
     def store(i: int, res: Any) -> None:
         lo, hi = pieces[i]
-        values[lo:hi], errors[lo:hi] = res[0], res[1]
+        values[lo:hi], errors[lo:hi], verdicts[lo:hi] = res[0], res[1], res[2]
         report(progress, hi / m, f"{hi}/{m} designs")
 
-    tasks = [(*args, D[lo:hi], search, mu) for lo, hi in pieces]
+    tasks = [(*args, D[lo:hi], search, mu, gait, set_name) for lo, hi in pieces]
     complete = run_tasks(evaluate_designs, tasks, store, executor=executor, workers=workers, cancel=cancel,
                          error=SweepError)
-    return SweepTable(names, D, values, tuple(errors), base, complete)
+    return SweepTable(names, D, values, tuple(errors), base, complete, tuple(verdicts),
+                      "gait" if gait is not None else "swing")
 
 

@@ -1,0 +1,52 @@
+"""The Sweep tab's verdict of a cell is the Checks tab's verdict of the design the cell loads."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from studio_page import wait_for
+
+
+def cell_verdict(page, i: int, j: int) -> bool:
+    """The verdict the page states for cell (i, j): True feasible, False infeasible."""
+    text = page.locator("body").inner_text()
+    m = re.search(rf"cell \({i}, {j}\):[^\n]*\(((?:in)?feasible)[^\n]*", text)
+    assert m, f"cell ({i}, {j}) states no verdict"
+    return m.group(1) == "feasible"
+
+
+def checks_failed(page, fresh) -> int:
+    page.get_by_role("tab", name="Checks").click()
+    page.wait_for_function("(n) => { const f = document.querySelector('#sq-feasibility');"
+                           " return f && f.innerText.includes(n + ' failed'); }",
+                           arg=len(fresh.good.gait.report.failures), timeout=60_000)
+    m = re.search(r"(\d+) passed, (\d+) failed", page.locator("#sq-feasibility").inner_text())
+    assert m
+    return int(m.group(2))
+
+
+def test_a_cell_called_feasible_loads_a_design_whose_checks_pass(page, fresh):
+    sp = fresh.sweep_panel
+    page.get_by_role("tab", name="Sweep").click()
+    page.get_by_role("button", name="Run sweep").click()  # defaults: C1, theta0 x thetap, 7 x 7
+    wait_for(lambda: sp.run is not None and not sp.task.running, 180)
+    page.wait_for_function("() => document.body.innerText.includes('judged as the whole gait')", timeout=60_000)
+    feasible = np.flatnonzero(sp.run.table.feasible)
+    cells = [(4, 5)]  # C1's swing from rest passes here, the whole gait fails 6 checks
+    if len(feasible):
+        _, _, _, idx = sp.slice()
+        j, i = np.argwhere(idx == feasible[0])[0]
+        cells.append((int(i), int(j)))
+    for i, j in cells:
+        page.get_by_role("tab", name="Sweep").click()
+        sp.cell_x.value, sp.cell_y.value = i, j
+        page.wait_for_function(f"() => document.body.innerText.includes('cell ({i}, {j}):')", timeout=30_000)
+        said = cell_verdict(page, i, j)
+        page.get_by_role("button", name="Load this cell's design").click()
+        wait_for(lambda: fresh.published == fresh.state.revision and fresh.good is not None
+                 and fresh.good.revision == fresh.state.revision, 60)
+        assert fresh.wait_idle(120)
+        assert (checks_failed(page, fresh) == 0) == said, (i, j)
+        page.get_by_role("tab", name="Reduced").click()
+    page.get_by_role("tab", name="Tune").click()

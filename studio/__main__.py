@@ -37,8 +37,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int_in(0, 65535), default=8080, help="port (0: any free port; default 8080)")
     p.add_argument("--autosave", type=Path, default=None,
-                   help=f"session autosave file (default {default_autosave_path()}; "
-                        "$SEMIQUAD_STUDIO_STATE sets its folder)")
+                   help=f"session autosave file (default {default_autosave_path('<robot>', 8080)}, one per "
+                        "robot file's SHA-256 and port; $SEMIQUAD_STUDIO_STATE sets its folder)")
     p.add_argument("--no-autosave", action="store_true", help="do not autosave or offer to restore (hermetic runs)")
     p.add_argument("--restore", choices=("ask", "yes", "no"), default="ask",
                    help="an autosaved session that differs from the file: offer it (default), restore it, ignore it")
@@ -123,6 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if robot_path is not None and not Path(robot_path).is_file():
             raise SemiQuadError(f"{robot_path}: no such robot file")
         robot = Robot.load(robot_path)
+        robot_sha = _sha256(Path(robot_path) if robot_path is not None else DEFAULT_ROBOT)
         q_scale: float | None = None
         n = next(iter(doc.gait.sets.values())).n
         if args.gait is None and robot_path is not None and not _same_file(robot_path, DEFAULT_ROBOT):
@@ -137,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not is_local(args.host):
         print(f"semiquad-studio: warning: serving on {args.host}: anyone who can reach this machine can "
               "use and change the studio", file=sys.stderr)
-    autosave = None if args.no_autosave else (args.autosave or default_autosave_path())
+    autosave = None if args.no_autosave else (args.autosave or default_autosave_path(robot_sha, args.port))
     if autosave is not None:
         _, warning = load_session(autosave)  # a bad file is moved aside here, before anything can write it
         if warning:

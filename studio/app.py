@@ -23,7 +23,7 @@ import viser
 from semiquad.errors import SemiQuadError
 from semiquad.model.params import DEFAULT_ROBOT
 from semiquad.model.robot import Robot
-from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError
+from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError, file_sha256
 from studio import chart_wire, controller, panels
 from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
@@ -40,6 +40,22 @@ from studio.worker import LatestWorker
 log = logging.getLogger(__name__)
 
 __all__ = ["Studio", "Upload"]
+
+
+def restore_refusal(previous: Session | None, path: Path | None, robot: Robot,
+                    robot_id: tuple[str, str]) -> str | None:
+    """Why the autosave at ``path`` cannot be restored for this robot ((path, SHA-256) of its file); None
+    when it can."""
+    if path is None:
+        return "autosave is off"
+    if previous is None:
+        return f"no autosaved session at {path}"
+    if previous.robot_sha256 and previous.robot_sha256 != robot_id[1]:
+        return (f"the autosave at {path} is for another robot ({previous.robot_path or 'unknown path'}, SHA-256 "
+                f"{previous.robot_sha256[:12]}; this studio's robot is {robot_id[0]}, {robot_id[1][:12]})")
+    if previous.design.n != robot.n:
+        return f"the autosave at {path} is for a robot with {previous.design.n} coordinates, this one has {robot.n}"
+    return None
 
 
 class Studio(ResultPublishing):
@@ -77,11 +93,13 @@ class Studio(ResultPublishing):
         design = Design.from_document(doc, robot)
         design = design if q_scale is None else design.with_value("Q", float(q_scale))
         self._initial = design
+        robot_id = (str(self.robot_path.resolve()), file_sha256(self.robot_path))
         previous = read_session(autosave) if autosave is not None else None
-        if previous is not None and previous.design.n != robot.n:  # another robot's session: not for this one
-            previous = None
+        why_not = restore_refusal(previous, autosave, robot, robot_id)
+        if why_not is not None and previous is not None:
+            previous = None  # another robot's session: never for this one
         self.state = StudioState(design, autosave=autosave, source=str(self.gait_path or "shipped gait"),
-                                 coalesce=coalesce)
+                                 coalesce=coalesce, robot=robot_id)
         self._lock = threading.RLock()  # guards what is on screen (good result, scene, charts)
         self._sync = threading.local()
         self.good: FastResult | None = None
@@ -123,6 +141,10 @@ class Studio(ResultPublishing):
                 self._announce(f"restored the autosaved session of {previous.when}")
             elif restore == "ask":
                 self._offer_restore(previous)
+        elif restore == "yes" and autosave is not None:
+            reason = why_not or "the autosaved session equals the loaded gait"
+            log.warning("--restore yes: nothing restored: %s", reason)  # the terminal, and the page:
+            self._announce(f"nothing restored: {reason}")
         self._ready.set()
 
     # --- public API (used by the CLI, tests and benchmarks) --------------------------------------

@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 
 SESSION_SCHEMA = "semiquad.studio-session"
 SESSION_VERSION = 1
-_SESSION_KEYS = ("schema", "schema_version", "saved_at", "source", "design")
+_SESSION_KEYS = ("schema", "schema_version", "saved_at", "source", "design", "robot")
 _DESIGN_KEYS = ("sets", "fixed_sets", "segments", "switches", "mu", "Q", "R", "perturbation", "name", "notes", "step")
 MAX_CLOCK_SKEW = 86400.0  # [s] a saved_at further in the future than this is refused
 
@@ -44,14 +44,17 @@ class SessionError(SemiQuadError, ValueError):
     """An autosaved session file is unreadable, malformed or holds invalid values."""
 
 
-def default_autosave_path() -> Path:
-    """``$SEMIQUAD_STUDIO_STATE/session.json``, else ``$XDG_STATE_HOME/semiquad-studio/session.json``
-    (``~/.local/state`` by default)."""
+def default_autosave_path(robot_sha256: str | None = None, port: int | None = None) -> Path:
+    """``$SEMIQUAD_STUDIO_STATE/``, else ``$XDG_STATE_HOME/semiquad-studio/`` (``~/.local/state`` by
+    default), then ``session-<robot>-<port>.json``: one file per robot (the first 12 hex digits of its
+    file's SHA-256) and port, so that studios on other robots or ports never overwrite each other's
+    session (``session.json`` without either)."""
     env = os.environ.get("SEMIQUAD_STUDIO_STATE")
-    if env:
-        return Path(env) / "session.json"
-    base = Path(os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state")
-    return base / "semiquad-studio" / "session.json"
+    folder = Path(env) if env else Path(os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state") \
+        / "semiquad-studio"
+    if robot_sha256 is None and port is None:
+        return folder / "session.json"
+    return folder / f"session-{(robot_sha256 or 'robot')[:12]}-{port if port is not None else 'any'}.json"
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,8 @@ class Session:
     design: Design
     saved_at: float
     source: str
+    robot_path: str = ""  # the robot file the session was tuned on ('' in older files)
+    robot_sha256: str = ""  # its SHA-256 ('' in older files)
 
     @property
     def when(self) -> str:
@@ -68,10 +73,14 @@ class Session:
         return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(self.saved_at))
 
 
-def write_session(path: Path, design: Design, source: str) -> None:
-    """Write the session atomically (:func:`semiquad.atomic_write.atomic_write`)."""
-    text = json.dumps({"schema": SESSION_SCHEMA, "schema_version": SESSION_VERSION, "saved_at": time.time(),
-                       "source": source, "design": design.to_json()}, allow_nan=False)
+def write_session(path: Path, design: Design, source: str, robot: tuple[str, str] | None = None) -> None:
+    """Write the session atomically (:func:`semiquad.atomic_write.atomic_write`); ``robot``: the robot
+    file's (path, SHA-256) the design is for."""
+    doc: dict[str, Any] = {"schema": SESSION_SCHEMA, "schema_version": SESSION_VERSION, "saved_at": time.time(),
+                           "source": source, "design": design.to_json()}
+    if robot is not None:
+        doc["robot"] = {"path": robot[0], "sha256": robot[1]}
+    text = json.dumps(doc, allow_nan=False)
     atomic_write(path, text)
 
 
@@ -156,6 +165,10 @@ def parse_session(data: str | bytes, source: str, *, now: float | None = None) -
         raise SessionError(f"{source}: saved_at: expected a UNIX time [s] between 0 and now, found {saved_at!r}")
     if not isinstance(doc.get("source", ""), str):
         raise SessionError(f"{source}: source: expected a string, found {doc.get('source')!r}")
+    rob = doc.get("robot", {"path": "", "sha256": ""})
+    rob = _object(rob, f"{source}: robot", ("path", "sha256"))
+    if not isinstance(rob.get("path", ""), str) or not isinstance(rob.get("sha256", ""), str):
+        raise SessionError(f"{source}: robot: expected a string path and sha256, found {rob!r}")
     _check_design_json(doc.get("design"), f"{source}: design")
     try:
         design = Design.from_json(doc["design"])
@@ -163,7 +176,7 @@ def parse_session(data: str | bytes, source: str, *, now: float | None = None) -
             design.with_value(key, design.value(key))
     except DesignError as e:
         raise SessionError(f"{source}: design: {e}") from None
-    return Session(design, float(saved_at), str(doc.get("source", "")))
+    return Session(design, float(saved_at), str(doc.get("source", "")), rob.get("path", ""), rob.get("sha256", ""))
 
 
 def quarantine(path: Path) -> Path | None:
@@ -239,7 +252,7 @@ class StudioState:
     """
 
     def __init__(self, design: Design, *, autosave: Path | None = None, source: str = "",
-                 coalesce: float = 0.0, history: int = 500):
+                 coalesce: float = 0.0, history: int = 500, robot: tuple[str, str] | None = None):
         self._lock = threading.RLock()
         self._design = design
         self._loaded = design
@@ -247,6 +260,7 @@ class StudioState:
         self._redo: list[Design] = []
         self._autosave = autosave
         self._source = source
+        self._robot = robot  # (path, SHA-256) written with every autosave
         self._coalesce = coalesce
         self._history = history
         self._last_key: str | None = None
@@ -347,7 +361,7 @@ class StudioState:
         self.revision += 1
         if self._autosave is not None:
             try:
-                write_session(self._autosave, design, self._source)
+                write_session(self._autosave, design, self._source, self._robot)
                 self.autosave_error = None
             except (OSError, ValueError, TypeError) as e:
                 reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)

@@ -30,6 +30,7 @@ from studio.host import PanelHost, on_click_run
 
 VALUES = ("period", "turning", "feasible") + tuple(c for c in sweep.COLUMNS if c.startswith("margin_"))
 MAX_POINTS = 25  # per axis
+CHUNK = 4  # designs per task: ~0.1 s of work each, so that Cancel stops the sweep within a second
 
 
 def design_key(set_name: str, param: str) -> str:
@@ -157,7 +158,7 @@ class SweepPanel:
             progress(0.0, f"0/{len(D)} designs")
             try:
                 table = sweep.run_sweep(robot, names, D, base=base, executor=self._executor(),
-                                        chunk=max(1, len(D) // 20), mu=mu, cancel=cancel,
+                                        chunk=CHUNK, mu=mu, cancel=cancel,
                                         progress=progress, gait=gait, set_name=set_name)
             except cf.BrokenExecutor as e:
                 self._drop_pool()  # the next run starts fresh worker processes

@@ -50,3 +50,21 @@ def test_a_cell_called_feasible_loads_a_design_whose_checks_pass(page, fresh):
         assert (checks_failed(page, fresh) == 0) == said, (i, j)
         page.get_by_role("tab", name="Reduced").click()
     page.get_by_role("tab", name="Tune").click()
+
+
+def test_cancel_stops_a_large_sweep_where_it_is(page, fresh):
+    sp = fresh.sweep_panel
+    sp.points.value = 25  # 625 designs
+    page.get_by_role("tab", name="Sweep").click()
+    page.get_by_role("button", name="Run sweep").click()
+    page.wait_for_function("() => /sweeping: ([1-9]\\d*)\\/625/.test(document.body.innerText)", timeout=120_000)
+    page.get_by_role("button", name="Cancel", exact=True).click()
+    at = round(sp.progress.value * 625 / 100)  # designs finished when the click reached the studio
+    wait_for(lambda: not sp.task.running, 120)
+    page.wait_for_function("() => document.body.innerText.includes('cancelled: ')", timeout=60_000)
+    done = int(re.search(r"cancelled: (\d+)/625", page.locator("body").inner_text()).group(1))
+    print(f"sweep cancel: clicked at {at}/625, stopped at {done}/625")
+    # only the chunks in flight finish: per worker one running and one queued (4 designs each, ~0.1 s)
+    assert at <= done <= at + 2 * sp.workers * 4 and done < 625
+    sp.points.value = 7
+    page.get_by_role("tab", name="Tune").click()

@@ -40,10 +40,13 @@ def ideal_markdown(rep: dict[str, Any]) -> str:
     worst = sorted(rep["rows"], key=lambda r: -r["worst_shortfall_rad"])[:3]
     lines = [
         f"**{rep['samples']} robots at +-{100 * s['size']:g} %** (lengths +-{20 * s['size']:g} %), the constraints "
-        f"held exactly: every step switched and landed on **{sum(r['ok'] for r in rep['rows'])}**; ended by {kinds}.",
+        f"held exactly: every step switched and landed on **{sum(r['ok'] for r in rep['rows'])} of "
+        f"{rep['samples']}** robots; ended by {kinds}.",
         f"First landing within {GAP_ABSORBED:g} mm of the ground on {small} of {rep['samples']} "
         f"(median gap {1e3 * rep['landing_gap_m']['median']:.1f} mm). Could stand in every double-support pose: "
         f"{round(100 * rep['standing_rate'])} %.",
+        "",
+        f"The {len(worst)} robots whose steps fell furthest short of their switch or landing:",
         "",
         "| seed | how it ended |",
         "| --- | --- |",

@@ -28,6 +28,12 @@ EditCallback = Callable[[str, Any], None]
 # --- value <-> slider -------------------------------------------------------------------------------
 
 
+def signed(v: float, digits: int) -> str:
+    """``v`` with ``digits`` decimals, never '-0.0' (a value that rounds to zero prints unsigned)."""
+    text = f"{v:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
 def is_log_key(key: str) -> bool:
     return key in ("Q", "R")
 

@@ -114,7 +114,7 @@ class ResultPublishing:
                 notice, self._notice = self._notice, None
                 self._set_status(
                     (f"{notice}; " if notice else "")
-                    + f"period {res.period:.3f} s, step {res.step_lengths[0] * 100:.1f} cm; "
+                    + f"period {res.period:.3f} s, step {panels.signed(res.step_lengths[0] * 100, 1)} cm; "
                     + (f"{n_bad} check(s) failed" if n_bad else "all checks pass")
                     + f" ({1e3 * fast.elapsed:.0f} ms)", "ok" if not n_bad else "info")
                 panels.assign(self.gui_status.progress, value=5.0, visible=True)

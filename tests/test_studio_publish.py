@@ -168,3 +168,9 @@ def test_plain_prop_fast_path_sends_what_the_public_assignment_sends(studio):
     assert s.value == 0.5
     for h in (a, b, s):
         h.remove()
+
+
+def test_numbers_that_round_to_zero_print_without_a_sign():
+    from studio.panels import signed
+
+    assert signed(-0.04, 1) == "0.0" and signed(-0.06, 1) == "-0.1" and signed(2.25, 1) == "2.2"

@@ -450,7 +450,8 @@ def test_the_robustness_check_runs_the_gait_on_mismatched_robots(fresh):
     assert any("robot 10 of 10" in m for m in seen)
     rep = ip.report
     assert rep is not None and rep["samples"] == 10 and rep["settings"]["size"] == 0.005
-    assert "**10 robots at +-0.5 %**" in ip.info.content and "switched and landed on **0**" in ip.info.content
+    assert "**10 robots at +-0.5 %**" in ip.info.content
+    assert "switched and landed on **0 of 10** robots" in ip.info.content
     direct = ideal_tracking_study(10, size=0.005, robot=fresh.robot, nominal=fresh.good.gait)
     gaps = sorted(1e3 * r["landing_gaps_m"][0] for r in direct["rows"] if r["landing_gaps_m"])
     shown = np.array(ip.chart.data[1])

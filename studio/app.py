@@ -33,29 +33,13 @@ from studio.origin import format_url, guarded_server, policy_for
 from studio.page import PageHooks
 from studio.pipeline import FastResult, SegmentCache
 from studio.publishing import ResultPublishing
-from studio.state import Session, StudioState, read_session
+from studio.state import Session, StudioState, read_session, restore_refusal
 from studio.structure import StructureButtons
 from studio.worker import LatestWorker
 
 log = logging.getLogger(__name__)
 
 __all__ = ["Studio", "Upload"]
-
-
-def restore_refusal(previous: Session | None, path: Path | None, robot: Robot,
-                    robot_id: tuple[str, str]) -> str | None:
-    """Why the autosave at ``path`` cannot be restored for this robot ((path, SHA-256) of its file); None
-    when it can."""
-    if path is None:
-        return "autosave is off"
-    if previous is None:
-        return f"no autosaved session at {path}"
-    if previous.robot_sha256 and previous.robot_sha256 != robot_id[1]:
-        return (f"the autosave at {path} is for another robot ({previous.robot_path or 'unknown path'}, SHA-256 "
-                f"{previous.robot_sha256[:12]}; this studio's robot is {robot_id[0]}, {robot_id[1][:12]})")
-    if previous.design.n != robot.n:
-        return f"the autosave at {path} is for a robot with {previous.design.n} coordinates, this one has {robot.n}"
-    return None
 
 
 class Studio(ResultPublishing):
@@ -95,9 +79,8 @@ class Studio(ResultPublishing):
         self._initial = design
         robot_id = (str(self.robot_path.resolve()), file_sha256(self.robot_path))
         previous = read_session(autosave) if autosave is not None else None
-        why_not = restore_refusal(previous, autosave, robot, robot_id)
-        if why_not is not None and previous is not None:
-            previous = None  # another robot's session: never for this one
+        why_not = restore_refusal(previous, autosave, robot.n, robot_id)
+        previous = previous if why_not is None else None  # another robot's session: never for this one
         self.state = StudioState(design, autosave=autosave, source=str(self.gait_path or "shipped gait"),
                                  coalesce=coalesce, robot=robot_id)
         self._lock = threading.RLock()  # guards what is on screen (good result, scene, charts)
@@ -141,10 +124,9 @@ class Studio(ResultPublishing):
                 self._announce(f"restored the autosaved session of {previous.when}")
             elif restore == "ask":
                 self._offer_restore(previous)
-        elif restore == "yes" and autosave is not None:
-            reason = why_not or "the autosaved session equals the loaded gait"
-            log.warning("--restore yes: nothing restored: %s", reason)  # the terminal, and the page:
-            self._announce(f"nothing restored: {reason}")
+        elif restore == "yes" and autosave is not None:  # say why, on the terminal and the page
+            log.warning("--restore yes: nothing restored: %s", why := why_not or "the autosave equals the gait")
+            self._announce(f"nothing restored: {why}")
         self._ready.set()
 
     # --- public API (used by the CLI, tests and benchmarks) --------------------------------------
@@ -339,8 +321,7 @@ class Studio(ResultPublishing):
         self._update_history()
         self._show_autosave_warning()
         if hasattr(self, "sweep_panel"):  # every result on screen checks its stamp (studio.state.Stamp)
-            for part in (self.sweep_panel, self.region_panel, self.walk_panel, self.walk_panel.ideal,
-                         self.playback):
+            for part in (self.sweep_panel, self.region_panel, self.walk_panel, self.walk_panel.ideal, self.playback):
                 part.design_changed()
         self._submit(design, rev)
 
@@ -399,18 +380,15 @@ class Studio(ResultPublishing):
             yes = gui.add_button("Restore it", icon=viser.Icon.RESTORE)
             no = gui.add_button("Discard")
 
-        def restore(_e: Any) -> None:
+        def close(_e: Any, restore: bool) -> None:
             folder.remove()
             self.gui_status.restore_folder = None
-            self._apply(self.state.replace(session.design), sync=True)
-            self._announce(f"restored the autosaved session of {session.when}")
+            if restore:
+                self._apply(self.state.replace(session.design), sync=True)
+                self._announce(f"restored the autosaved session of {session.when}")
 
-        def discard(_e: Any) -> None:
-            folder.remove()
-            self.gui_status.restore_folder = None
-
-        yes.on_click(restore)
-        no.on_click(discard)
+        yes.on_click(lambda e: close(e, True))
+        no.on_click(lambda e: close(e, False))
         self.gui_status.restore_folder = (folder, yes, no)
 
     def _robot_file_label(self) -> str | None:

@@ -18,7 +18,7 @@ import numpy as np
 import viser
 from viser import uplot
 
-from studio import chart_wire, plots
+from studio import chart_wire, plot_extras, plots
 from studio.design import Design, DesignError
 
 ANGLE_STEP = 1e-3  # [rad]
@@ -344,7 +344,7 @@ def build_plots(gui: viser.GuiApi) -> PlotsPanel:
                     continue
                 portrait = name == "portrait"
                 if name == "convergence":  # two y axes: |x_perp|, |y| in decades (left), I signed (right)
-                    pd = plots.convergence(np.array([0.0, 1.0]), np.full(2, np.nan), np.full(2, np.nan),
+                    pd = plot_extras.convergence(np.array([0.0, 1.0]), np.full(2, np.nan), np.full(2, np.nan),
                                            np.full(2, np.nan))
                     font = "11px sans-serif"
                     charts[name] = gui.add_uplot(

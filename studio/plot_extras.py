@@ -6,10 +6,11 @@ from __future__ import annotations
 import html
 
 import numpy as np
+from numpy.typing import NDArray
 from viser import uplot
 
 from studio.pipeline import FastResult
-from studio.plots import PlotData, fitted_scales
+from studio.plots import PlotData, fitted_scales, nice_ceil, nice_range
 
 CURSOR: uplot.Series = {"label": "now", "stroke": "#111111", "width": 1, "dash": (3, 3)}
 MARKER: uplot.Series = {"label": "now", "stroke": "rgba(0,0,0,0)", "width": 1,
@@ -94,3 +95,34 @@ def legend_html(pd: PlotData) -> str:
     rows.append('<span style="white-space:nowrap"><span style="display:inline-block;width:9px;height:9px;'
                 'border-radius:50%;background:#ffd400;border:1px solid #111"></span> now (playback)</span>')
     return f'<div class="sq-legend" style="font-size:0.75em;line-height:1.5">{"".join(rows)}</div>'
+
+
+CONVERGENCE_FLOOR = 1e-12  # [-] the log axis's lowest decade (a converged run reaches ~1e-10)
+
+
+def convergence(t: NDArray[np.float64], xperp: NDArray[np.float64], I: NDArray[np.float64],
+                y: NDArray[np.float64]) -> PlotData:
+    """Closed-loop convergence against time: log10 |x_perp| and log10 |y| on the left axis (decades as
+    integers, so that convergence below 1e-3 stays visible and every tick label is exact; zeros at the
+    floor), I (signed) on its own right axis, scaled by a power of ten named in its legend entry."""
+    xp, yn = (np.log10(np.maximum(np.abs(np.asarray(v, float)), CONVERGENCE_FLOOR)) for v in (xperp, y))
+    I = np.asarray(I, float)
+    both = np.concatenate([xp[np.isfinite(xp)], yn[np.isfinite(yn)]])
+    lo = float(np.floor(both.min())) if len(both) else -6.0
+    hi = float(np.ceil(both.max())) if len(both) else 0.0
+    hi = max(hi, lo + 1.0)
+    Imax = float(np.nanmax(np.abs(I))) if np.any(np.isfinite(I)) else 0.0
+    k = int(np.floor(np.log10(Imax))) if Imax > 0 else 0
+    Is = I / 10.0 ** k
+    Ir = nice_ceil(Imax / 10.0 ** k) if Imax > 0 else 1.0
+    t = np.asarray(t, float)
+    scales: dict[str, uplot.Scale] = {
+        "x": {"time": False, "auto": False, "range": nice_range(float(np.nanmin(t)), float(np.nanmax(t)))
+              if len(t) else [0.0, 1.0]},
+        "y": {"auto": False, "range": [lo, hi]},
+        "I": {"auto": False, "range": [-Ir, Ir]}}
+    unit = f" [1e{k}]" if k else ""
+    return PlotData((t, xp, Is, yn),
+                    ({"label": "t [s]"}, {"label": "log10 |x_perp|", "stroke": "#d62728", "width": 2, "scale": "y"},
+                     {"label": f"I{unit} (right axis)", "stroke": "#1f77b4", "width": 2, "scale": "I"},
+                     {"label": "log10 |y|", "stroke": "#2ca02c", "width": 2, "scale": "y"}), scales)

@@ -257,7 +257,7 @@ class ResultPublishing:
                 return
             if ctrl is not None:
                 self.control = ctrl
-                self._set_chart("convergence", plots.convergence(ctrl.t, ctrl.xperp_norm, ctrl.I, ctrl.y_norm))
+                self._set_chart("convergence", plot_extras.convergence(ctrl.t, ctrl.xperp_norm, ctrl.I, ctrl.y_norm))
                 panels.assign(self.gui_plots.charts["convergence"], visible=True)
                 self.gui_plots.multipliers.content = multipliers_markdown(ctrl.multipliers)
                 note = (f"controller on {ctrl.set_name}'s orbit: Q = {fast.design.Q:.3g} x default, "

@@ -240,6 +240,21 @@ def stale_html(what: str, action: str) -> str:
             f'change; {html.escape(action)} again for the current one</div>')
 
 
+def restore_refusal(previous: Session | None, path: Path | None, n: int, robot_id: tuple[str, str]) -> str | None:
+    """Why the autosave at ``path`` cannot be restored for this robot ((path, SHA-256) of its file); None
+    when it can."""
+    if path is None:
+        return "autosave is off"
+    if previous is None:
+        return f"no autosaved session at {path}"
+    if previous.robot_sha256 and previous.robot_sha256 != robot_id[1]:
+        return (f"the autosave at {path} is for another robot ({previous.robot_path or 'unknown path'}, SHA-256 "
+                f"{previous.robot_sha256[:12]}; this studio's robot is {robot_id[0]}, {robot_id[1][:12]})")
+    if previous.design.n != n:
+        return f"the autosave at {path} is for a robot with {previous.design.n} coordinates, this one has {n}"
+    return None
+
+
 class StudioState:
     """The current design with undo / redo / reset and autosave; thread-safe.
 

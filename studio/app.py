@@ -23,7 +23,7 @@ import viser
 from semiquad.errors import SemiQuadError
 from semiquad.model.params import DEFAULT_ROBOT
 from semiquad.model.robot import Robot
-from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError
+from semiquad.vhc.gaitfile import SHIPPED_ROBOTS, GaitDocument, GaitFileError, file_sha256
 from studio import chart_wire, controller, panels
 from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
@@ -33,7 +33,7 @@ from studio.origin import format_url, guarded_server, policy_for
 from studio.page import PageHooks
 from studio.pipeline import FastResult, SegmentCache
 from studio.publishing import ResultPublishing
-from studio.state import Session, StudioState, read_session
+from studio.state import Session, StudioState, read_session, restore_refusal
 from studio.structure import StructureButtons
 from studio.worker import LatestWorker
 
@@ -77,11 +77,12 @@ class Studio(ResultPublishing):
         design = Design.from_document(doc, robot)
         design = design if q_scale is None else design.with_value("Q", float(q_scale))
         self._initial = design
+        robot_id = (str(self.robot_path.resolve()), file_sha256(self.robot_path))
         previous = read_session(autosave) if autosave is not None else None
-        if previous is not None and previous.design.n != robot.n:  # another robot's session: not for this one
-            previous = None
+        why_not = restore_refusal(previous, autosave, robot.n, robot_id)
+        previous = previous if why_not is None else None  # another robot's session: never for this one
         self.state = StudioState(design, autosave=autosave, source=str(self.gait_path or "shipped gait"),
-                                 coalesce=coalesce)
+                                 coalesce=coalesce, robot=robot_id)
         self._lock = threading.RLock()  # guards what is on screen (good result, scene, charts)
         self._sync = threading.local()
         self.good: FastResult | None = None
@@ -123,6 +124,9 @@ class Studio(ResultPublishing):
                 self._announce(f"restored the autosaved session of {previous.when}")
             elif restore == "ask":
                 self._offer_restore(previous)
+        elif restore == "yes" and autosave is not None:  # say why, on the terminal and the page
+            log.warning("--restore yes: nothing restored: %s", why := why_not or "the autosave equals the gait")
+            self._announce(f"nothing restored: {why}")
         self._ready.set()
 
     # --- public API (used by the CLI, tests and benchmarks) --------------------------------------
@@ -272,7 +276,7 @@ class Studio(ResultPublishing):
             self.gui_files = panels.build_files(gui)
         self.gui_plots = panels.build_plots(gui)
         self.playback = Playback(self.server, self.scene, self.gui_play, self._lock, self._snapshot,
-                                 on_cursor=self.show_cursor)
+                                 is_current=self.state.is_current, on_cursor=self.show_cursor)
         self.files = FilesTab(self, self.gui_files, robot_path=self.robot_path, robot_file=self._robot_file_label)
         self.sweep_panel = SweepPanel(self, sweep_tab)
         self.gui_play.source.on_update(  # a walk walks through the map: take it away
@@ -316,9 +320,9 @@ class Studio(ResultPublishing):
         self.structure.update(design)
         self._update_history()
         self._show_autosave_warning()
-        if hasattr(self, "sweep_panel"):
-            self.sweep_panel.design_changed()
-            self.region_panel.design_changed()
+        if hasattr(self, "sweep_panel"):  # every result on screen checks its stamp (studio.state.Stamp)
+            for part in (self.sweep_panel, self.region_panel, self.walk_panel, self.walk_panel.ideal, self.playback):
+                part.design_changed()
         self._submit(design, rev)
 
     def _rerun_controller(self) -> None:
@@ -376,18 +380,15 @@ class Studio(ResultPublishing):
             yes = gui.add_button("Restore it", icon=viser.Icon.RESTORE)
             no = gui.add_button("Discard")
 
-        def restore(_e: Any) -> None:
+        def close(_e: Any, restore: bool) -> None:
             folder.remove()
             self.gui_status.restore_folder = None
-            self._apply(self.state.replace(session.design), sync=True)
-            self._announce(f"restored the autosaved session of {session.when}")
+            if restore:
+                self._apply(self.state.replace(session.design), sync=True)
+                self._announce(f"restored the autosaved session of {session.when}")
 
-        def discard(_e: Any) -> None:
-            folder.remove()
-            self.gui_status.restore_folder = None
-
-        yes.on_click(restore)
-        no.on_click(discard)
+        yes.on_click(lambda e: close(e, True))
+        no.on_click(lambda e: close(e, False))
         self.gui_status.restore_folder = (folder, yes, no)
 
     def _robot_file_label(self) -> str | None:

@@ -332,15 +332,6 @@ def time_plots(fast: FastResult) -> dict[str, PlotData]:
     }
 
 
-def convergence(t: NDArray[np.float64], xperp: NDArray[np.float64], I: NDArray[np.float64],
-                y: NDArray[np.float64]) -> PlotData:
-    """Closed-loop convergence: |x_perp|, I and |y| against time."""
-    return PlotData((np.asarray(t, float), np.asarray(xperp, float), np.asarray(I, float), np.asarray(y, float)),
-                    ({"label": "t [s]"}, {"label": "|x_perp|", "stroke": "#d62728", "width": 2},
-                     {"label": "I", "stroke": "#1f77b4", "width": 2},
-                     {"label": "|y|", "stroke": "#2ca02c", "width": 2}))
-
-
 def empty_plot(labels: tuple[str, ...]) -> PlotData:
     """A placeholder chart with the given series labels (x first) and two points."""
     x = np.array([0.0, 1.0])

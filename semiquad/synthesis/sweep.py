@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from semiquad.errors import SynthesisError
+from semiquad.errors import SemiQuadError, SynthesisError
 from semiquad.model.params import RobotParams
 from semiquad.model.robot import Robot
 from semiquad.parallel import run_tasks

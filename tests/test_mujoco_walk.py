@@ -94,16 +94,20 @@ def test_status_values(plan, semiquad_robot, monkeypatch):
 
 
 def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
-    """The issue's 'done when', nominal robot at 1 kHz without noise: 20 steps 'ok', every step's
-    length within 1 mm of the gait's, every torque within the motors' limits, every step's statistics
-    recorded (they were those of the next step's first sample before), and no joint below the ground.
-    Every landed foot is down when the lead-in ends: no double support extends it
-    (:class:`semiquad.walk.double_support.lead_in_tracker.LeadIn`)."""
+    """Nominal robot at 1 kHz without noise: 20 steps 'ok', every designed segment of every step run
+    (switched at the plant's measured turning point: each lasts between half and twice its designed
+    duration; switching on the model's phase skipped C1 from the third step on), every step's length
+    within 1 mm of the gait's, every torque within the motors' limits, every step's statistics
+    recorded, and no joint below the ground. Every landed foot is down when the lead-in ends: no
+    double support extends it (:class:`semiquad.walk.double_support.lead_in_tracker.LeadIn`)."""
     res = walk_mujoco(plan, 20)
     assert res.status == "ok", res.reason
     assert len(res.steps) == 20
     tau_max = np.asarray(plan.tau_max)
     for s in res.steps:
+        assert len(s.segment_times) == len(s.nominal_segment_times) == 2, s
+        for ran, designed in zip(s.segment_times, s.nominal_segment_times):
+            assert 0.5 * designed < ran < 2.0 * designed, s
         assert abs(s.step_length - s.nominal_step_length) < 1e-3, s
         assert 15.0 < s.max_torque <= tau_max.max() + 1e-9, s
         assert 0.0 < s.max_friction_ratio <= plan.mu + 1e-6, s
@@ -114,6 +118,18 @@ def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
     assert min(float(m.joint_positions(X)[1:-1, 1].min()) for X in res.X) > 0.0
     t_end = [s.t_end for s in res.steps]
     assert np.all(np.diff(t_end) > 0) and res.steps[-1].t_end == pytest.approx(res.sim_time, abs=2e-3)
+
+
+def test_a_skipped_segment_is_a_named_status_never_ok(plan):
+    """Switching on the model's projected phase (switch_on='phase'): after the second double support
+    C1's projected phase already reads T/2 at its start, so C1 runs for no time. The walk ends
+    'skipped' there, saying which segment and how long it ran, with the two steps before it kept."""
+    res = walk_mujoco(plan, 6, switch_on="phase")
+    assert res.status == "skipped", res.summary
+    assert (res.where.step, res.where.segment) == (2, "C1") and "ran 0.000 s of its designed 1.033 s" in res.reason
+    assert len(res.steps) == 2 and all(min(s.segment_times) > 0.5 for s in res.steps)
+    with pytest.raises(EngineError, match="switch_on: expected 'turning' or 'phase'"):
+        walk_mujoco(plan, 1, switch_on="time")  # type: ignore[arg-type]
 
 
 def test_robustness_samples_are_seeded_and_physical(semiquad_robot):

@@ -9,8 +9,14 @@ noise, the feet's contact forces), optionally one sample late. Per phase:
 
 * single support, segment k of the step: :meth:`TransverseController.evaluate` on the stance chain's
   pinned coordinates (:func:`semiquad.walk.stance.stance_coordinates`, eq. 29), torques mapped back
-  by :func:`semiquad.walk.stance.joint_torques`. The next segment starts where the projected phase
-  reaches T/2 (the moving Poincare section of :mod:`semiquad.walk.single_support`).
+  by :func:`semiquad.walk.stance.joint_torques`. The next segment starts at the plant's own turning
+  point, measured: once theta has gone :data:`ARM_FRACTION` of the designed swing in the design's
+  direction from where the segment started (or the segment has run that share of its designed
+  duration), where its measured speed falls to zero
+  (``switch_on='turning'``, the default). ``switch_on='phase'`` waits for the model's projected phase
+  to reach T/2 (the moving Poincare section of :mod:`semiquad.walk.single_support`), which after a
+  double support can read T/2 already at the start on the 15 mrad C1 orbit: the segment is skipped,
+  and the walk ends 'skipped' (:data:`semiquad.walk.driver.SKIP_FRACTION`).
 * touchdown: in the step's last segment, the swing foot's measured normal force exceeds :data:`F_ON`
   after it has been below :data:`F_OFF` (lift-off seen) in this step: the phase switches from the
   contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes
@@ -41,6 +47,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,6 +83,12 @@ SLIP_LIMIT = 0.005  # [m]: a supporting foot that slides this far has slipped
 LEAD_IN = 0.1
 LEAD_IN_MOST = 1.2  # [s]: and how long it may run while the landed foot is off the ground (LeadIn)
 MAX_SPEED = 1e3
+# a segment that ends at a constraint switch ends at the plant's own turning point: once its measured theta
+# has gone this share of the designed swing (theta0 to the turning point) from where the segment started,
+# or once it has run this share of its designed duration (a plant that starts near its turning point
+# swings less), where its measured dtheta falls to zero (a distance and a time, not a speed threshold:
+# the speed is noisy, and C1's largest is only 0.023 rad/s)
+ARM_FRACTION = 0.5
 
 
 class MujocoWalkPlant:
@@ -98,8 +111,9 @@ class MujocoWalkPlant:
 
     def __init__(self, plan: WalkPlan, plant: MujocoPlant, *, dt: float, rng: np.random.Generator, noise: float,
                  velocity_noise: float, delay: bool, estimate: bool, lead_in: float, unbias: bool, observer: float,
-                 push: Push | None, record_dt: float):
+                 push: Push | None, record_dt: float, switch_on: str = "turning"):
         self.plan, self.plant, self.dt = plan, plant, dt
+        self.switch_on = switch_on
         self.observer = SupportObserver(observer, dt)  # semiquad.estimation.disturbance_observer
         self.velocity_noise, self.unbias = velocity_noise, unbias
         self.lead_in = float(lead_in)
@@ -203,6 +217,12 @@ class MujocoWalkPlant:
         law = p.schedule(k) or ctrl
         label = f"SS {phase.label}"
         half = 0.5 * orb.period
+        swing = p.gait.segments[k].swing
+        direction = float(swing.direction)
+        travel = ARM_FRACTION * abs(float(swing.theta_end) - float(swing.theta0))  # [rad]
+        armed_at: float | None = None  # [rad]: set at the segment's first sample, from where it starts
+        armed = False
+        t_armed = math.inf  # [s]: and half its designed duration after that sample at the latest
         while True:
             t, now, meas = self._sample()
             q, dq = stance_floats(meas.X.tolist(), meas.dX.tolist(), self.stance, float(orb.theta0))
@@ -219,8 +239,16 @@ class MujocoWalkPlant:
             if self.lifted and self.observer.bandwidth > 0:  # off: nothing on the hot path
                 comp = self.observer.torque(t, orb.robot, orb.cs, q, dq, joint_torques(self.since, self.stance))
                 u = np.asarray(u) + (0.0 if comp is None else comp)
-            if orb.signed_phase_one(tau) >= half and not phase.last:
-                return PhaseEnd("ok", "", t, "switch")
+            if not phase.last:
+                if self.switch_on == "phase":
+                    if orb.signed_phase_one(tau) >= half:
+                        return PhaseEnd("ok", "", t, "switch")
+                else:  # the plant's own turning point: theta went part of the way, then stopped
+                    if armed_at is None:
+                        armed_at, t_armed = q[0] + direction * travel, t + ARM_FRACTION * phase.nominal_duration
+                    armed = armed or (q[0] - armed_at) * direction >= 0.0 or t >= t_armed
+                    if armed and dq[0] * direction <= 0.0:
+                        return PhaseEnd("ok", "", t, "switch")
             if not self.lifted and Fy[self.wi] < F_OFF:
                 self.lifted = True
             if Fy[self.si] < F_OFF:
@@ -313,6 +341,7 @@ def walk_mujoco(
     unbias_speed: bool | None = None,
     observer: float = 0.0,
     estimate: bool | None = None,
+    switch_on: Literal["turning", "phase"] = "turning",
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
 ) -> WalkResult:
@@ -327,6 +356,8 @@ def walk_mujoco(
         unbias_speed: the single-support controller takes the velocity noise's variance off dtheta^2
             (:mod:`semiquad.estimation.noisy_speed`); None: unless it reads the state estimate or the plan
             aims its landings (with the aim it made the walk slip at noise 3e-4, docs/mujoco.md).
+        switch_on: where a segment that ends at a constraint switch ends: 'turning' (the plant's measured
+            turning point, default) or 'phase' (the model's projected phase at T/2; module docstring).
         estimate: feed the controller the :class:`~semiquad.estimation.state_estimator.StateEstimator`'s
             estimate of X, dX (told the noise levels; the delay compensated) instead of the
             measurement; None: when the sensors are noisy (noise or velocity_noise > 0).
@@ -351,6 +382,8 @@ def walk_mujoco(
     """
     if int(steps) != steps or steps < 1:
         raise EngineError(f"steps: expected a whole number >= 1, found {steps!r}")
+    if switch_on not in ("turning", "phase"):
+        raise EngineError(f"switch_on: expected 'turning' or 'phase', found {switch_on!r}")
     if not (observer >= 0 and math.isfinite(observer)):
         raise EngineError(f"observer: expected a bandwidth >= 0 [1/s] (0: none), found {observer!r}")
     params = robot_mismatch or plan.robot.params
@@ -368,7 +401,7 @@ def walk_mujoco(
     plant.reset(X0, dX0)
     walker = MujocoWalkPlant(plan, plant, dt=dt, rng=rng, noise=noise, velocity_noise=vnoise, delay=delay,
                              estimate=estimate, lead_in=lead_in, unbias=unbias_speed, observer=float(observer),
-                             push=push, record_dt=record_dt)
+                             push=push, record_dt=record_dt, switch_on=switch_on)
     settings = dict(steps=int(steps), rate=float(rate), noise=float(noise), velocity_noise=vnoise, delay=bool(delay),
                     seed=int(seed), lead_in=float(lead_in), unbias_speed=bool(unbias_speed),
                     observer=float(observer), estimate=bool(estimate),

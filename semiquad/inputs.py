@@ -23,7 +23,9 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import re
+import stat
 import sys
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
@@ -58,14 +60,48 @@ def _size(n: int) -> str:
     return f"{n / MIB:.3g} MiB" if n >= MIB else f"{n / KIB:.3g} KiB" if n >= KIB else f"{n} bytes"
 
 
+def file_kind(mode: int) -> str:
+    """What a non-regular file is ("a FIFO (named pipe)", "a directory", ...), from its st_mode."""
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "a special file"
+
+
+def check_path(path: str | Path, *, what: str, error: ErrorType) -> Path:
+    """``path`` as a Path, refusing one no file system can hold (an embedded NUL byte)."""
+    text = os.fspath(path)
+    if "\0" in (text if isinstance(text, str) else text.decode("utf-8", "replace")):
+        shown = str(text).replace("\0", "\\0")
+        raise error(f"{shown}: {what}: expected a file name, found a NUL byte in it")
+    return Path(path)
+
+
 def read_bytes(path: str | Path, *, limit: int, what: str, error: ErrorType) -> bytes:
-    """The bytes of ``path``, refusing files over ``limit`` bytes before reading them."""
-    p = Path(path)
+    """The bytes of the regular file ``path``, refusing files over ``limit`` bytes before reading them.
+
+    Only a regular file is opened: a FIFO, device, socket or directory is refused from ``stat``
+    before ``open`` (a FIFO would block ``open`` until a writer comes, ``/dev/zero`` never ends), and
+    the open itself is non-blocking and checked again with ``fstat`` (the path may have been swapped
+    for a FIFO between the two).
+    """
+    p = check_path(path, what=what, error=error)
+
+    def regular(st: os.stat_result) -> None:
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{p}: {what}: expected a regular file, found {file_kind(st.st_mode)}")
+        if st.st_size > limit:
+            raise error(f"{p}: {what} of {_size(st.st_size)}: expected at most {_size(limit)}")
+
     try:
-        size = p.stat().st_size
-        if size > limit:
-            raise error(f"{p}: {what} of {_size(size)}: expected at most {_size(limit)}")
-        with p.open("rb") as f:
+        regular(os.stat(p))
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(fd, "rb") as f:
+            st = os.fstat(f.fileno())
+            regular(st)
+            size = st.st_size
             data = f.read(size + 1)  # one byte more: the file may have grown since stat
     except OSError as e:
         raise error(f"{p}: cannot read {what} ({e.strerror or e})") from None
@@ -122,8 +158,9 @@ def _where(path: tuple[Any, ...]) -> str:
     return out or "<document>"
 
 
-def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH) -> None:
-    """Check a parsed document iteratively: depth <= ``max_depth``, every number finite."""
+def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH, nonfinite: bool = False) -> None:
+    """Check a parsed document iteratively: depth <= ``max_depth``, every number finite (unless
+    ``nonfinite``: a report that may hold NaN)."""
     stack: list[tuple[tuple[Any, ...], Any]] = [((), obj)]
     while stack:
         path, v = stack.pop()
@@ -143,7 +180,7 @@ def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH)
             if abs(v) > sys.float_info.max:
                 raise error(f"{source}: field '{_where(path)}': expected a finite number, found an integer "
                             f"of {len(str(abs(v)))} digits")
-        elif isinstance(v, float) and not np.isfinite(v):
+        elif isinstance(v, float) and not nonfinite and not np.isfinite(v):
             raise error(f"{source}: field '{_where(path)}': expected a finite number, found {v!r}")
 
 
@@ -153,8 +190,10 @@ def _depth_guard(text: str, *, toml: bool, source: str, error: ErrorType, max_de
         raise error(f"{source}: arrays/tables nested {d} levels deep: expected at most {max_depth}")
 
 
-def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH) -> Any:
-    """Parse JSON strictly: UTF-8, depth, no NaN/Infinity, no duplicate keys, finite numbers."""
+def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH,
+               nonfinite: bool = False) -> Any:
+    """Parse JSON strictly: UTF-8, depth, no NaN/Infinity, no duplicate keys, finite numbers
+    (``nonfinite``: NaN and Infinity accepted, for reports the library writes with them)."""
     text = decode_text(data, source=source, error=error, what="JSON")
     _depth_guard(text, toml=False, source=source, error=error, max_depth=max_depth)
 
@@ -171,7 +210,7 @@ def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: i
         raise error(f"{source}: expected finite numbers, found the literal {name}")
 
     try:
-        doc = json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+        doc = json.loads(text, object_pairs_hook=pairs, parse_constant=float if nonfinite else constant)
     except json.JSONDecodeError as e:
         raise error(f"{source}: not valid JSON ({e})") from None
     except RecursionError:
@@ -180,7 +219,7 @@ def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: i
         if isinstance(e, SemiQuadError):
             raise
         raise error(f"{source}: not valid JSON ({e})") from None
-    walk(doc, source=source, error=error, max_depth=max_depth)
+    walk(doc, source=source, error=error, max_depth=max_depth, nonfinite=nonfinite)
     return doc
 
 

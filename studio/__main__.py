@@ -20,6 +20,7 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
+from semiquad.atomic_write import check_output
 from semiquad.cli.args import int_in
 from semiquad.errors import SemiQuadError
 from semiquad.model.params import DEFAULT_ROBOT
@@ -106,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     os.environ.setdefault("SEMIQUAD_CACHE", str(Path.home() / ".cache" / "semiquad"))
     try:
-        if args.gait is not None and not args.gait.is_file():
+        if args.gait is not None and not args.gait.exists():  # a FIFO or folder: load_gait says what it is
             raise SemiQuadError(f"{args.gait}: no such gait file")
         doc = load_gait(args.gait)
         robot_path = args.robot
@@ -120,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 and _sha256(robot_path) != doc.robot_sha256:
             print(f"semiquad-studio: warning: {robot_path} differs from the robot file the gait was tuned "
                   "for (SHA-256 mismatch)", file=sys.stderr)
-        if robot_path is not None and not Path(robot_path).is_file():
+        if robot_path is not None and not Path(robot_path).exists():
             raise SemiQuadError(f"{robot_path}: no such robot file")
         robot = Robot.load(robot_path)
         q_scale: float | None = None
@@ -131,13 +132,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif n != robot.n:
             raise SemiQuadError(f"the gait has {n} coordinates but the robot {robot.n} links")
         check_host(args.host)
+        autosave = None if args.no_autosave else (args.autosave or default_autosave_path())
+        if autosave is not None:  # a FIFO or device is never opened, renamed or replaced
+            check_output(autosave, make_parents=True)
     except SemiQuadError as e:
         print(f"semiquad-studio: error: {e}", file=sys.stderr)
         return 2
     if not is_local(args.host):
         print(f"semiquad-studio: warning: serving on {args.host}: anyone who can reach this machine can "
               "use and change the studio", file=sys.stderr)
-    autosave = None if args.no_autosave else (args.autosave or default_autosave_path())
     if autosave is not None:
         _, warning = load_session(autosave)  # a bad file is moved aside here, before anything can write it
         if warning:

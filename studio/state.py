@@ -19,9 +19,11 @@ import json
 import logging
 import math
 import os
+import stat as stat_mod
 import threading
 import time
 from dataclasses import dataclass
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Any
 
@@ -72,7 +74,7 @@ def write_session(path: Path, design: Design, source: str) -> None:
     """Write the session atomically (:func:`semiquad.atomic_write.atomic_write`)."""
     text = json.dumps({"schema": SESSION_SCHEMA, "schema_version": SESSION_VERSION, "saved_at": time.time(),
                        "source": source, "design": design.to_json()}, allow_nan=False)
-    atomic_write(path, text)
+    atomic_write(path, text, make_parents=True)
 
 
 def _number(v: Any, where: str, *, optional: bool = False) -> None:
@@ -181,9 +183,43 @@ def quarantine(path: Path) -> Path | None:
     return None
 
 
+#: a temporary autosave file older than this [s] was left by a process killed mid-write
+STALE_TEMPORARY_AGE = 60.0
+
+
+def remove_stale_temporaries(path: Path, *, now: float | None = None) -> list[Path]:
+    """Delete the ``.<name>.*.tmp`` files :func:`semiquad.atomic_write.atomic_write` leaves beside
+    ``path`` when its process is killed mid-write (older than :data:`STALE_TEMPORARY_AGE`, regular
+    files only); the paths removed."""
+    now = time.time() if now is None else now
+    removed: list[Path] = []
+    try:
+        candidates = list(path.parent.glob(f".{glob_escape(path.name)}.*.tmp"))
+    except OSError:
+        return removed
+    for tmp in candidates:
+        try:
+            st = tmp.lstat()
+            if stat_mod.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_TEMPORARY_AGE:
+                tmp.unlink()
+                removed.append(tmp)
+        except OSError:
+            continue
+    return removed
+
+
 def load_session(path: Path) -> tuple[Session | None, str | None]:
     """The session at ``path`` and a warning: (session, None), (None, None) when there is no file,
-    or (None, warning) after a bad file was moved aside (:func:`quarantine`)."""
+    or (None, warning) after a bad file was moved aside (:func:`quarantine`). Temporary files a
+    killed studio left beside it are removed first (:func:`remove_stale_temporaries`); a path that
+    is not a regular file (a FIFO, a device) is never opened nor moved (:class:`SessionError`)."""
+    remove_stale_temporaries(path)
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is not None and not stat_mod.S_ISREG(st.st_mode):
+        raise SessionError(f"{path}: autosave: expected a regular file, found {inputs.file_kind(st.st_mode)}")
     try:
         raw = inputs.read_bytes(path, limit=inputs.MAX_SESSION_BYTES, what="autosave", error=SessionError)
         return parse_session(raw, str(path)), None

@@ -426,3 +426,139 @@ def test_json_strict_reader_refuses_what_json_accepts():
         json.loads(text)  # the standard reader takes all three
         with pytest.raises(GaitFileError, match=match):
             inputs.loads_json(text, source="x.json", error=GaitFileError)
+
+
+# --- special files: only regular files are opened --------------------------------------------------
+
+
+class _FifoWatch:
+    """Notices whether anything opens a FIFO: a background writer tries a non-blocking open for writing,
+    which succeeds only while a reader has it open (and so also releases a reader blocked in open())."""
+
+    def __init__(self, path: Path):
+        self.path, self.opened, self._stop = path, False, threading.Event()
+        os.mkfifo(path)
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:  # ENXIO: no reader
+                continue
+            self.opened = True
+            os.close(fd)
+
+    def __enter__(self) -> _FifoWatch:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def _library_loaders():
+    from semiquad.figures.robustness_figure import FigureError, load_report
+    from semiquad.model.urdf_import import UrdfError, read_urdf
+    from semiquad.synthesis.identify_targets import IdentifyError, load_problem
+    from semiquad.vhc.gaitfile import file_sha256
+    from studio.state import SessionError, load_session
+
+    return {
+        "robot.toml": (load_params, ParameterError), "gait.json": (load_gait, GaitFileError),
+        "targets.toml": (load_problem, IdentifyError), "rec.csv": (load_recording, RecordingError),
+        "rec.npz": (load_recording, RecordingError), "robot.urdf": (read_urdf, UrdfError),
+        "report.json": (load_report, FigureError), "hashed.toml": (file_sha256, GaitFileError),
+        "session.json": (lambda p: load_session(p), SessionError),
+    }
+
+
+@pytest.mark.parametrize("name", sorted(_library_loaders()))
+def test_library_loaders_refuse_a_fifo_without_opening_it(name, tmp_path):
+    load, err = _library_loaders()[name]
+    with _FifoWatch(tmp_path / name) as w:
+        with pytest.raises(err, match=r"expected a regular file, found a FIFO \(named pipe\)"):
+            load(tmp_path / name)
+    assert not w.opened and (tmp_path / name).exists()  # neither opened nor moved aside
+
+
+def test_library_loaders_refuse_devices_and_folders(tmp_path):
+    with pytest.raises(ParameterError, match=r"/dev/zero: robot file: expected a regular file, found a character "
+                                             r"device"):
+        load_params("/dev/zero")
+    with pytest.raises(GaitFileError, match=r"gait file: expected a regular file, found a directory"):
+        load_gait(tmp_path)
+
+
+@pytest.mark.parametrize("argv, target", [
+    (["info", "--robot", "{f}"], "x.toml"),
+    (["figures", "{d}/out", "--gait", "{f}"], "x.json"),
+    (["figures", "{d}/out", "--robustness", "{f}"], "x.json"),
+    (["identify", str(ROOT / "assets" / "identify" / "thesis.toml"), "--start-from", "{f}"], "x.toml"),
+    (["identify", "{f}"], "x.toml"),
+    (["reparam", "{f}", "--no-compare"], "x.csv"),
+    (["import", "urdf", "{f}"], "x.urdf"),
+])
+def test_cli_refuses_a_fifo_input(argv, target, tmp_path, capsys):
+    f = tmp_path / target
+    with _FifoWatch(f) as w:
+        _cli_refuses([a.format(f=f, d=tmp_path) for a in argv], capsys, r"expected a regular file, found a FIFO")
+    assert not w.opened
+
+
+def test_studio_refuses_a_fifo_autosave(tmp_path):
+    f = tmp_path / "session.json"
+    with _FifoWatch(f) as w:
+        r = subprocess.run([sys.executable, "-m", "studio", "--port", "0", "--autosave", str(f)], env=ENV,
+                           capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "session.json: expected a regular file to write (or a new name), found a FIFO" in r.stderr
+    assert not w.opened and f.is_fifo()
+
+
+# --- outputs: only regular files are replaced, folders only created when asked ---------------------
+
+
+def test_atomic_write_refuses_what_is_not_a_regular_file(tmp_path):
+    from semiquad.atomic_write import OutputError, atomic_write
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(OutputError, match=r"pipe: expected a regular file to write \(or a new name\), found a FIFO"):
+        atomic_write(fifo, "x")
+    with pytest.raises(OutputError, match=r"expected a regular file to write .*found a character device"):
+        atomic_write("/dev/full", "x")
+    with pytest.raises(OutputError, match=r"found a directory"):
+        atomic_write(tmp_path, "x")
+    with pytest.raises(OutputError, match=r"expected an existing folder .*new, found none"):
+        atomic_write(tmp_path / "new" / "f.txt", "x")
+    assert fifo.is_fifo() and not (tmp_path / "new").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+    atomic_write(tmp_path / "new" / "f.txt", "x", make_parents=True)  # asked for
+    assert (tmp_path / "new" / "f.txt").read_text() == "x"
+
+
+@pytest.mark.parametrize("argv", [
+    ["export", "urdf", "-o", "{o}"],
+    ["import", "urdf", str(ROOT / "tests" / "data" / "missing.urdf"), "-o", "{o}"],
+    ["reparam", str(ROOT / "assets" / "recordings" / "vhc_smooth.npz"), "--no-compare", "--order", "2",
+     "--no-compare-without-acc", "-o", "{o}"],
+])
+def test_cli_outputs_refuse_special_files(argv, tmp_path, capsys):
+    if "missing.urdf" in argv[2]:
+        sq.Robot.load()  # a URDF to import: the shipped robot's
+        urdf = tmp_path / "r.urdf"
+        urdf.write_text(sq.Robot.load().to_urdf(), encoding="utf-8")
+        argv = [*argv[:2], str(urdf), *argv[3:]]
+    out = tmp_path / "out"
+    os.mkfifo(out)
+    reader = os.open(out, os.O_RDONLY | os.O_NONBLOCK)  # a writer's open() would not block: it would write
+    try:
+        _cli_refuses([a.format(o=out) for a in argv], capsys, r"out: expected a regular file to write")
+        assert os.read(reader, 1 << 16) == b""
+    finally:
+        os.close(reader)
+    assert out.is_fifo()
+    _cli_refuses([a.format(o=tmp_path / "no" / "such" / "out") for a in argv], capsys,
+                 r"expected an existing folder .*such, found none")
+    assert not (tmp_path / "no").exists()

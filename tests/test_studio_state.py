@@ -193,7 +193,7 @@ def test_atomic_write_leaves_nothing_behind_on_failure(tmp_path, monkeypatch):
     from semiquad.atomic_write import atomic_write
 
     target = tmp_path / "out" / "file.json"
-    atomic_write(target, "first")
+    atomic_write(target, "first", make_parents=True)
     assert target.read_text() == "first"
 
     def broken_replace(src, dst):

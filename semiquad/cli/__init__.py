@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from semiquad.errors import SemiQuadError
 
@@ -29,10 +28,15 @@ def _cmd_export(args) -> int:
     if args.output in (None, "-"):
         sys.stdout.write(text)
     else:
-        Path(args.output).write_text(text, encoding="utf-8")
+        from semiquad.atomic_write import atomic_write
+
+        atomic_write(args.output, text)
         print(f"wrote {args.output}", file=sys.stderr)
     return 0
 
+
+#: the options naming a file a command writes (checked before the command runs)
+OUTPUT_OPTIONS = ("output", "json")
 
 DESCRIPTION = ("SemiQuad toolkit: robot files, gait synthesis, the walk on the full model. "
                "'semiquad COMMAND --help' describes each command.")  # plain text, no RST markup
@@ -61,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        from semiquad.atomic_write import check_output
+
+        for dest in OUTPUT_OPTIONS:  # refused before any work: a device, FIFO or folder, or no such folder
+            target = getattr(args, dest, None)
+            if target not in (None, "-"):
+                check_output(target)
         return int(args.func(args) or 0)
     except SemiQuadError as e:
         print(f"semiquad: error: {e}", file=sys.stderr)

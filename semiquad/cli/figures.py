@@ -7,11 +7,9 @@ size (``robustness.png``/``.svg``, from ``semiquad robustness --json`` reports, 
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
 
-from semiquad.figures.robustness_figure import check_reports, robustness_figure
+from semiquad.figures.robustness_figure import FigureError, check_reports, load_report, robustness_figure
 from semiquad.figures.thesis_figures import render_figures
 
 
@@ -27,13 +25,11 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
                    help="also plot the gait on mismatched robots under perfect tracking against the mismatch's size")
 
     def cmd(args) -> int:
-        reports = []
-        for f in args.robustness or ():  # read first: a bad report is refused before minutes of rendering
-            try:
-                reports.append(json.loads(Path(f).read_text(encoding="utf-8")))
-            except (OSError, ValueError) as e:
-                print(f"semiquad figures: cannot read the robustness report {f}: {e}", file=sys.stderr)
-                return 2
+        out = Path(args.outdir)
+        if out.exists() and not out.is_dir():
+            raise FigureError(f"{out}: expected a folder for the figures (or a new name), found a file")
+        # read first: a bad report is refused before minutes of rendering
+        reports = [load_report(f) for f in args.robustness or ()]
         if reports:
             check_reports(reports)
         for path in render_figures(args.outdir, args.gait, args.robot):

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
+from semiquad.atomic_write import atomic_write
 from semiquad.cli.mujoco_options import add_controller_options, landing
 
 
@@ -34,7 +34,7 @@ def _ideal(args) -> int:
     for r in sorted(rep["rows"], key=lambda r: -r["worst_shortfall_rad"])[:5]:
         print(f"  seed {r['seed']}: {r['kind']}: {r['reason'] or 'ok'}")
     if args.json:
-        Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+        atomic_write(args.json, json.dumps(rep, indent=1))
         print(f"wrote {args.json}", file=sys.stderr)
     return 0
 
@@ -71,7 +71,7 @@ def _cmd(args) -> int:
         print(f"  seed {s['seed']}: {r['status']} after {r['steps']} steps ({r['reason']}); push {s['push']}; "
               f"perfect tracking: {r['ideal']['kind']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+        atomic_write(args.json, json.dumps(rep, indent=1))
         print(f"wrote {args.json}", file=sys.stderr)
     return 0
 

@@ -192,7 +192,9 @@ def _cmd_sweep(args) -> int:
             client.close()
     text = table.to_csv()
     if args.output:
-        Path(args.output).write_text(text, encoding="utf-8")
+        from semiquad.atomic_write import atomic_write
+
+        atomic_write(args.output, text)
         osc = int(np.nansum(table.column("oscillates")))
         print(f"wrote {args.output}: {len(D)} designs, {osc} oscillate, {int(table.feasible.sum())} feasible "
               f"(columns {', '.join(COLUMNS)})", file=sys.stderr)

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
+from semiquad.atomic_write import atomic_write
 from semiquad.cli.args import float_in, int_in, seed_int
 from semiquad.cli.mujoco_options import add_controller_options, landing
 
@@ -235,7 +235,7 @@ def _cmd_walk(args) -> int:
                             log=lambda m: print(m, file=sys.stderr))
         _print_mujoco(rep)
         if args.json:
-            Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+            atomic_write(args.json, json.dumps(rep, indent=1))
             print(f"wrote {args.json}", file=sys.stderr)
         return 0 if rep["status"] == "ok" else 1
     rep = walk_report(
@@ -246,7 +246,7 @@ def _cmd_walk(args) -> int:
     )
     _print(rep)
     if args.json:
-        Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+        atomic_write(args.json, json.dumps(rep, indent=1))
         print(f"wrote {args.json}", file=sys.stderr)
     return 0 if rep["status"] == "ok" else 1
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from semiquad.atomic_write import save_figure
 from semiquad.control.closed_loop import ClosedLoopRun, simulate, start_state
 from semiquad.control.controller import design_controller
 from semiquad.model.robot import Robot
@@ -82,7 +83,7 @@ def render_control_figures(outdir: Path, robot: Robot | None = None, *, periods:
     for name, fig in figs.items():
         for ext in ("png", "svg"):
             p = outdir / f"{name}.{ext}"
-            fig.savefig(p, dpi=110)
+            save_figure(fig, p, dpi=110)
             paths.append(p)
         plt.close(fig)
     return paths

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from semiquad.atomic_write import save_figure
 from semiquad.engine.ideal_study import ideal_tracking_study
 from semiquad.figures.robustness_figure import FigureError
 from semiquad.model.robot import Robot
@@ -70,6 +71,6 @@ def ideal_tracking_figure(robot: Robot, nominal: GaitResult, path: str | Path, *
         ax.legend(fontsize=7)
     fig.suptitle(f"{nominal.gait.name or 'gait'} under perfect tracking, {n} robots per size")
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return Path(path)

@@ -11,11 +11,29 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from semiquad.atomic_write import save_figure
 from semiquad.errors import SemiQuadError
 
 
 class FigureError(SemiQuadError, ValueError):
     """The reports cannot be drawn (none given, or not robustness reports)."""
+
+
+#: largest robustness report read [bytes]
+MAX_REPORT_BYTES = 16 * 1024 * 1024
+
+
+def load_report(path: str | Path) -> Any:
+    """A ``semiquad robustness --json`` report read through the input boundary (a regular file of at
+    most :data:`MAX_REPORT_BYTES`, strict JSON but for NaN, nesting <= 32); :func:`check_reports` checks its fields."""
+    from semiquad import inputs
+
+    raw = inputs.read_bytes(path, limit=MAX_REPORT_BYTES, what="robustness report", error=FigureError)
+    return inputs.loads_json(raw, source=str(path), error=FigureError, nonfinite=True)  # NaN: no samples
+
+
+def _is_number(v: Any, lo: float, hi: float) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi
 
 
 def check_reports(reports: Sequence[Any]) -> None:
@@ -28,6 +46,11 @@ def check_reports(reports: Sequence[Any]) -> None:
             found = sorted(r) if isinstance(r, dict) else type(r).__name__
             raise FigureError(f"report {i}: expected a robustness report with settings.size, success_rate and "
                               f"first_touchdown_rate, found {found}")
+        for key, v, lo, hi in (("settings.size", r["settings"]["size"], 0.0, 1e6),
+                               ("success_rate", r["success_rate"], 0.0, 1.0),
+                               ("first_touchdown_rate", r["first_touchdown_rate"], 0.0, 1.0)):
+            if not _is_number(v, lo, hi):
+                raise FigureError(f"report {i}: {key}: expected a number in [{lo:g}, {hi:g}], found {v!r}")
 
 
 def robustness_figure(reports: Sequence[dict[str, Any]], path: str | Path):
@@ -55,6 +78,6 @@ def robustness_figure(reports: Sequence[dict[str, Any]], path: str | Path):
     steps = reps[0]["settings"]["steps"] if reps else 0
     ax.set_title(f"MuJoCo walk, {reps[0]['samples'] if reps else 0} robots per size, {steps} steps")
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return Path(path)

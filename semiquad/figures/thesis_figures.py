@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from semiquad.atomic_write import save_figure
 from semiquad.vhc import reduced as rd
 from semiquad.vhc.gait import GaitResult, SegmentResult, compute_gait
 from semiquad.vhc.gaitfile import load_gait_and_robot
@@ -37,7 +38,7 @@ def _save(fig, outdir: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "svg"):
         p = outdir / f"{stem}.{ext}"
-        fig.savefig(p, dpi=130, bbox_inches="tight")
+        save_figure(fig, p, dpi=130, bbox_inches="tight")
         paths.append(p)
     return paths
 

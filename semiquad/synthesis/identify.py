@@ -307,7 +307,6 @@ def write_robot_file(result: FitResult, output: str | Path, *, target_path: str,
         f"Reproduction tolerance: rerunning reproduces each fitted value to {REPRODUCE_RTOL:g} (relative).",
         "Units: m, kg, kg m^2, m/s^2, rad, N m.",
     ]
-    out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, dumps_params(params, "\n".join(header)))
     return ev
 

@@ -90,7 +90,8 @@ class GaitDocument:
 def file_sha256(path: str | Path) -> str:
     import hashlib
 
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    data = inputs.read_bytes(path, limit=inputs.MAX_ROBOT_BYTES, what="robot file", error=GaitFileError)
+    return hashlib.sha256(data).hexdigest()
 
 
 def _set_to_json(cs: ConstraintSet) -> dict[str, Any]:

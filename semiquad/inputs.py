@@ -151,6 +151,39 @@ def nesting_depth(text: str, *, toml: bool = False) -> int:
     return int(np.cumsum(step).max())
 
 
+def integer_digits(v: int) -> str:
+    """How many decimal digits ``v`` has, without converting it to text (Python refuses to convert
+    integers beyond ``sys.get_int_max_str_digits()`` digits): exact up to about 900 digits, else
+    "about N"."""
+    bits = abs(v).bit_length()
+    if bits <= 3000:
+        return str(len(str(abs(v))))
+    return f"about {round(bits * math.log10(2))}"
+
+
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: longest number accepted as text [characters] (a double has 17 significant digits)
+MAX_NUMBER_CHARS = 64
+
+
+def parse_number(text: str) -> float | None:
+    """A finite decimal number written as text (``-1.5``, ``2e-3``, ``.5``), or None: no ``nan``,
+    ``inf``, hex, underscores or complex, at most :data:`MAX_NUMBER_CHARS` characters, and an exponent
+    the float range holds. Surrounding whitespace is ignored."""
+    t = text.strip()
+    if len(t) > MAX_NUMBER_CHARS or not _NUMBER.fullmatch(t):
+        return None
+    v = float(t)
+    return v if math.isfinite(v) else None
+
+
+def number_like(text: str) -> bool:
+    """Whether ``text`` is written as a number although :func:`parse_number` refuses it (``nan``,
+    ``inf``, an exponent beyond the float range): "expected a finite number" rather than "a number"."""
+    t = text.strip().lower().lstrip("+-")
+    return t in ("nan", "inf", "infinity") or bool(_NUMBER.fullmatch(text.strip()))
+
+
 def _where(path: tuple[Any, ...]) -> str:
     out = ""
     for k in path:
@@ -179,7 +212,7 @@ def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH,
         elif isinstance(v, int):
             if abs(v) > sys.float_info.max:
                 raise error(f"{source}: field '{_where(path)}': expected a finite number, found an integer "
-                            f"of {len(str(abs(v)))} digits")
+                            f"of {integer_digits(v)} digits")
         elif isinstance(v, float) and not nonfinite and not np.isfinite(v):
             raise error(f"{source}: field '{_where(path)}': expected a finite number, found {v!r}")
 
@@ -188,6 +221,15 @@ def _depth_guard(text: str, *, toml: bool, source: str, error: ErrorType, max_de
     d = nesting_depth(text, toml=toml)
     if d > max_depth:
         raise error(f"{source}: arrays/tables nested {d} levels deep: expected at most {max_depth}")
+
+
+def _number_refusal(e: ValueError) -> str:
+    m = re.search(r"value has (\d+) digits", str(e))
+    if m or "integer string conversion" in str(e):
+        found = f"{m.group(1)} digits" if m else "more digits"
+        return (f"expected numbers within the float range (at most {sys.get_int_max_str_digits()} digits), "
+                f"found an integer of {found}")
+    return f"not a valid document ({e})"
 
 
 def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH,
@@ -218,7 +260,7 @@ def loads_json(data: str | bytes, *, source: str, error: ErrorType, max_depth: i
     except ValueError as e:  # e.g. an integer beyond Python's digit limit
         if isinstance(e, SemiQuadError):
             raise
-        raise error(f"{source}: not valid JSON ({e})") from None
+        raise error(f"{source}: {_number_refusal(e)}") from None
     walk(doc, source=source, error=error, max_depth=max_depth, nonfinite=nonfinite)
     return doc
 
@@ -231,6 +273,8 @@ def loads_toml(data: str | bytes, *, source: str, error: ErrorType, max_depth: i
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise error(f"{source}: not valid TOML ({e})") from None
+    except ValueError as e:  # an integer beyond Python's digit limit for text conversion
+        raise error(f"{source}: {_number_refusal(e)}") from None
     except RecursionError:
         raise error(f"{source}: nested too deeply (expected at most {max_depth} levels)") from None
     walk(doc, source=source, error=error, max_depth=max_depth)

@@ -50,6 +50,9 @@ ROBOTS = {
     "non_utf8.toml": r"not valid TOML: line 36, byte \d+: expected UTF-8 text, found byte 0xe9",
     "deep_nesting.toml": r"nested 3000 levels deep: expected at most 32",
     "links_13.toml": r"field 'links.l': expected at most 12 links, found 13",
+    "integer_5000_digits.toml": r"expected numbers within the float range \(at most 4300 digits\), found an "
+                                r"integer of 5000 digits",
+    "hex_integer_5000_digits.toml": r"field 'robot.N': expected a finite number, found an integer of about 6021 digits",
 }
 GAITS = {
     "units_deg.json": r"'units.angle' expected 'rad' .*found 'deg'",
@@ -67,6 +70,8 @@ GAITS = {
     "too_many_sets.json": r"'sets' expected at most 32 constraint sets, found 40",
     "theta0_1e200.json": r"sets\[0\] \(C1\): 'theta0' expected a value within \+-12.57 rad, found 1e\+200",
     "links_1.json": r"'robot.links' expected an integer 2..12, found 1",
+    "mu_integer_5000_digits.json": r"expected numbers within the float range \(at most 4300 digits\), found an "
+                                   r"integer of 5000 digits",
 }
 RECORDINGS = {
     "string_time.npz": (RecordingError, r"array 't': expected real numbers, found dtype <U"),
@@ -76,6 +81,9 @@ RECORDINGS = {
     "not_a_zip.npz": (RecordingError, r"not a readable .npz archive"),
     "two_rows.csv": (RecordingError, r"dq is differentiated numerically, which needs t of shape \(m >= 3,\)"),
     "complex_cell.csv": (RecordingError, r"line 3, column 2 \(q1\): expected a number, found '1\+2j'"),
+    "underscore_cell.csv": (RecordingError, r"line 3, column 2 \(q1\): expected a number, found '2_9'"),
+    "exponent_overflow.csv": (RecordingError, r"line 3, column 2 \(q1\): expected a finite number, found '1e999'"),
+    "carriage_return.csv": (RecordingError, r"line 3: expected one sample per line, found a carriage return inside"),
     "constant_columns.csv": (ReparamError, r"the phase F\(q\) does not advance .*expected > 0"),
 }
 SESSIONS = {
@@ -562,3 +570,71 @@ def test_cli_outputs_refuse_special_files(argv, tmp_path, capsys):
     _cli_refuses([a.format(o=tmp_path / "no" / "such" / "out") for a in argv], capsys,
                  r"expected an existing folder .*such, found none")
     assert not (tmp_path / "no").exists()
+
+
+# --- numbers a parser cannot hold ------------------------------------------------------------------
+
+
+def _urdf(**replace: str) -> str:
+    text = sq.Robot.load().to_urdf()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ('<mechanicalReduction>50.0<', '<mechanicalReduction>fifty<',
+     r"transmission 'q2_transmission': mechanicalReduction: expected a finite number, found 'fifty'"),
+    ('<drake:gear_ratio value="50.0"', '<drake:gear_ratio value="1e200"',
+     r"transmission of joint 'q2': expected a gear ratio 0 < x <= 10000, found 1e\+200"),
+    ('<drake:rotor_inertia value="2e-07"', '<drake:rotor_inertia value="1e999"',
+     r"rotor_inertia: expected a finite number, found '1e999'"),
+    ('N_exponent="1.0"', 'N_exponent="1e300"', r"N_exponent: expected 0 <= N_exponent <= 3, found 1e\+300"),
+    ('N_exponent="1.0"', 'N_exponent="x"', r"semiquad:model: N_exponent: expected a finite number, found 'x'"),
+    ('<mass value="0.5274074"/>', '<mass value="0.5_274074"/>',
+     r"'value' expected 1 finite numbers, found '0.5_274074'"),
+    ('<mass value="0.5274074"/>', '<mass value="' + "9" * 5000 + '"/>', r"'value' expected 1 finite numbers, found "
+     r"'9{60}'\.\.\. \(5000 characters\)"),
+])
+def test_urdf_numbers_are_checked_where_they_are_read(old, new, match, tmp_path, capsys):
+    from semiquad.model.urdf_import import UrdfError, loads_urdf
+
+    text = _urdf(**{old: new})
+    with pytest.raises(UrdfError, match=match):
+        loads_urdf(text, "robot.urdf")
+    f = tmp_path / "robot.urdf"
+    f.write_text(text, encoding="utf-8")
+    _cli_refuses(["import", "urdf", str(f)], capsys, match)
+
+
+def test_number_text_is_decimal_and_finite():
+    ok = {"1": 1.0, "-1.5e3": -1500.0, ".5": 0.5, " 2 ": 2.0, "+3.": 3.0}
+    assert {k: inputs.parse_number(k) for k in ok} == ok
+    for bad in ("nan", "inf", "-Infinity", "1e999", "1_0", "0x1", "1e", "", "1+2j", "١", "9" * 65):
+        assert inputs.parse_number(bad) is None, bad
+    assert inputs.integer_digits(10**400) == "401" and inputs.integer_digits(16**5000) == "about 6021"
+
+
+def test_target_file_integer_beyond_the_digit_limit(tmp_path, capsys):
+    from semiquad.synthesis.identify_targets import IdentifyError, load_problem
+
+    f = tmp_path / "t.toml"
+    text = (ROOT / "assets" / "identify" / "thesis.toml").read_text(encoding="utf-8")
+    f.write_text(text + "\n[extra]\nx = " + "7" * 5000 + "\n", encoding="utf-8")
+    match = r"t.toml: expected numbers within the float range \(at most 4300 digits\), found an integer of 5000"
+    with pytest.raises(IdentifyError, match=match):
+        load_problem(f)
+    _cli_refuses(["identify", str(f)], capsys, match)
+
+
+def test_csv_cell_beyond_the_line_limit(tmp_path, capsys):
+    from semiquad.synthesis.recording import MAX_CSV_LINE
+
+    f = tmp_path / "big.csv"
+    head = "t," + ",".join(f"q{i}" for i in range(1, 6))
+    f.write_text(head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1," + "1" * 200_000 + ",0.5,2.2,0.6,0.6\n", encoding="utf-8")
+    match = rf"big.csv: line 3: expected at most {MAX_CSV_LINE} characters per line, found 200020"  # 4 + 200000 + 16
+    with pytest.raises(RecordingError, match=match):
+        load_recording(f)
+    _cli_refuses(["reparam", str(f), "--no-compare"], capsys, match)

@@ -43,6 +43,8 @@ from semiquad.model.params import (
 )
 from semiquad.model.urdf_xml import (
     DRAKE_NS,
+    MAX_GEAR_RATIO,
+    MAX_ROTOR_INERTIA,
     MAX_URDF_BYTES,
     SEMIQUAD_NS,
     Joint,
@@ -244,7 +246,7 @@ def loads_urdf(
         folded = {b[0]: b[1:] for b in bodies if len(b) > 1}
         notes.append(f"fixed links folded into their parents: {folded}")
     meta = semiquad_meta(root_el, source)
-    N, Ia, kexp = _motors(source, chain, transmissions(root_el), meta, notes)
+    N, Ia, kexp = _motors(source, chain, transmissions(root_el, source), meta, notes)
     sfe = meta.get("s_from_end", [False] * n)
     if len(sfe) != n:  # written for another chain (--passive took a part of it)
         notes.append(f"semiquad:model s_from_end has {len(sfe)} entries for {n} links: ignored")
@@ -293,10 +295,10 @@ def _motors(source, chain, trans, meta, notes):
     got = [trans.get(j.name, (None, None)) for j in chain[1:]]
     ratios = [r for r, _ in got if r is not None]
     for j, (r, ri) in zip(chain[1:], got):
-        for what, v in (("gear ratio", r), ("rotor inertia", ri)):
-            if v is not None and not (math.isfinite(v) and v >= 0 and (v > 0 or what == "rotor inertia")):
+        for what, v, top in (("gear ratio", r, MAX_GEAR_RATIO), ("rotor inertia", ri, MAX_ROTOR_INERTIA)):
+            if v is not None and not (math.isfinite(v) and 0 <= v <= top and (v > 0 or what == "rotor inertia")):
                 raise UrdfError(f"{source}: transmission of joint {j.name!r}: expected a {what} "
-                                f"{'> 0' if what == 'gear ratio' else '>= 0'}, found {v!r}")
+                                f"{'0 <' if what == 'gear ratio' else '0 <='} x <= {top:g}, found {v!r}")
     N = float(ratios[0]) if ratios else 1.0
     Ia = np.zeros(n - 1)
     for k, (r, ri) in enumerate(got):

@@ -21,6 +21,11 @@ from semiquad.errors import ParameterError
 
 MAX_URDF_BYTES = 4 * inputs.MIB
 MAX_ELEMENTS = 100_000
+#: bounds checked before the motors' values are combined (the robot file's own bounds, which
+#: :func:`semiquad.model.params.params_from_dict` checks again on the result)
+MAX_N_EXPONENT = 3.0
+MAX_GEAR_RATIO = 1e4
+MAX_ROTOR_INERTIA = 1.0
 SEMIQUAD_NS = "urn:semiquad:robot-file:1"
 DRAKE_NS = "http://drake.mit.edu"
 
@@ -68,15 +73,25 @@ def parse(data: bytes | str, source: str) -> ET.Element:
         raise UrdfError(f"{source}: not well-formed XML ({e})") from None
 
 
+def _shown(raw: str) -> str:
+    return repr(raw) if len(raw) <= 60 else repr(raw[:60]) + f"... ({len(raw)} characters)"
+
+
+def number(raw: str, where: str, what: str) -> float:
+    """One finite decimal number of the file (:func:`semiquad.inputs.parse_number`), else UrdfError."""
+    v = inputs.parse_number(raw)
+    if v is None:
+        raise UrdfError(f"{where}: {what}: expected a finite number, found {_shown(raw)}")
+    return v
+
+
 def floats(el: ET.Element | None, attr: str, default: str, k: int, where: str) -> NDArray[np.float64]:
     raw = default if el is None else el.get(attr, default)
-    try:
-        v = np.array([float(x) for x in raw.split()], dtype=float)
-    except ValueError:
-        raise UrdfError(f"{where}: '{attr}' expected {k} numbers, found {raw!r}") from None
-    if v.shape != (k,) or not np.all(np.isfinite(v)):
-        raise UrdfError(f"{where}: '{attr}' expected {k} finite numbers, found {raw!r}")
-    return v
+    words = raw.split()
+    v = [inputs.parse_number(x) for x in words] if len(words) == k else None
+    if v is None or any(x is None for x in v):
+        raise UrdfError(f"{where}: '{attr}' expected {k} finite numbers, found {_shown(raw)}")
+    return np.array(v, dtype=float)
 
 
 def rpy(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -177,7 +192,7 @@ def merge(parts) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
     return m, c, I
 
 
-def transmissions(root: ET.Element) -> dict[str, tuple[float | None, float | None]]:
+def transmissions(root: ET.Element, source: str = "<urdf>") -> dict[str, tuple[float | None, float | None]]:
     """joint name -> (gear ratio, rotor inertia) from <transmission> elements."""
     out: dict[str, tuple[float | None, float | None]] = {}
     for tr in root.findall("transmission"):
@@ -185,29 +200,30 @@ def transmissions(root: ET.Element) -> dict[str, tuple[float | None, float | Non
         jel = tr.find("joint")
         if jel is None or act is None:
             continue
+        where = f"{source}: transmission {tr.get('name', '')!r}"
         ratio = rotor = None
         red = act.find("mechanicalReduction")
         if red is None:
             red = tr.find("mechanicalReduction")
         if red is not None and red.text and red.text.strip():
-            ratio = float(red.text)
+            ratio = number(red.text, where, "mechanicalReduction")
         for el in act:
             tag = el.tag.split("}")[-1]
             value = el.get("value")
             if tag == "gear_ratio" and value:
-                ratio = float(value)
+                ratio = number(value, where, "gear_ratio")
             elif tag == "rotor_inertia" and value:
-                rotor = float(value)
+                rotor = number(value, where, "rotor_inertia")
         out[jel.get("name", "")] = (ratio, rotor)
     return out
 
 
 def mass(el: ET.Element) -> float:
     mel = el.find("inertial/mass")
-    try:
-        return float(mel.get("value", "0")) if mel is not None else 0.0
-    except ValueError:
-        return float("nan")
+    if mel is None:
+        return 0.0
+    v = inputs.parse_number(mel.get("value", "0"))
+    return float("nan") if v is None else v
 
 
 def semiquad_meta(root: ET.Element, source: str) -> dict:
@@ -215,13 +231,13 @@ def semiquad_meta(root: ET.Element, source: str) -> dict:
     if el is None:
         return {}
     out: dict = {}
-    try:
-        for key in ("g", "N_exponent"):
-            value = el.get(key)
-            if value is not None:
-                out[key] = float(value)
-    except ValueError as e:
-        raise UrdfError(f"{source}: semiquad:model: expected numbers g, N_exponent ({e})") from None
+    for key in ("g", "N_exponent"):
+        value = el.get(key)
+        if value is not None:
+            out[key] = number(value, f"{source}: semiquad:model", key)
+    if not 0.0 <= out.get("N_exponent", 2.0) <= MAX_N_EXPONENT:  # before N ** N_exponent can overflow
+        raise UrdfError(f"{source}: semiquad:model: N_exponent: expected 0 <= N_exponent <= {MAX_N_EXPONENT:g}, "
+                        f"found {out['N_exponent']!r}")
     s_from_end = el.get("s_from_end")
     if s_from_end is not None:
         words = s_from_end.split()

@@ -36,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+from semiquad import inputs
 from semiquad.atomic_write import atomic_write
 from semiquad.errors import SemiQuadError
 
@@ -50,6 +51,8 @@ FLOATING_COLUMNS = ("t",) + tuple(
 #: largest recording file read [bytes] and most samples accepted (200 s at 1 kHz)
 MAX_RECORDING_BYTES = 32 * 1024 * 1024
 MAX_SAMPLES = 200_000
+#: longest CSV line read [characters] (a sample of 22 numbers needs well under 1 KiB)
+MAX_CSV_LINE = 16 * 1024
 
 
 class RecordingError(SemiQuadError, ValueError):
@@ -206,8 +209,6 @@ def load_recording(path: str | Path) -> Recording:
     suffix = p.suffix.lower()
     if suffix not in (".csv", ".npz"):
         raise RecordingError(f"{p}: expected a .csv or .npz file, found suffix {p.suffix!r}")
-    from semiquad import inputs
-
     data = inputs.read_bytes(p, limit=MAX_RECORDING_BYTES, what="recording", error=RecordingError)
     if suffix == ".csv":
         try:
@@ -227,7 +228,16 @@ def parse_csv(text: str, *, source: str = "<csv>") -> Recording:
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
-        cells = next(csv.reader([line]))
+        if len(line) > MAX_CSV_LINE:
+            raise RecordingError(f"{source}: line {lineno}: expected at most {MAX_CSV_LINE} characters per line, "
+                                 f"found {len(line)}")
+        if "\r" in line or "\0" in line:
+            raise RecordingError(f"{source}: line {lineno}: expected one sample per line, found a "
+                                 f"{'carriage return' if chr(13) in line else 'NUL byte'} inside it")
+        try:
+            cells = next(csv.reader([line]))
+        except csv.Error as e:
+            raise RecordingError(f"{source}: line {lineno}: not valid CSV ({e})") from None
         if header is None:
             header = [c.strip() for c in cells]
             header_line = lineno
@@ -240,16 +250,12 @@ def parse_csv(text: str, *, source: str = "<csv>") -> Recording:
             )
         row = []
         for j, c in enumerate(cells):
-            try:
-                v = float(c)
-            except ValueError:
-                raise RecordingError(
-                    f"{source}: line {lineno}, column {j + 1} ({header[j]}): expected a number, found {c.strip()!r}"
-                ) from None
-            if not np.isfinite(v):
-                raise RecordingError(
-                    f"{source}: line {lineno}, column {j + 1} ({header[j]}): expected a finite number, found {c.strip()!r}"
-                )
+            v = inputs.parse_number(c)
+            if v is None:
+                shown = c.strip() if len(c) <= 40 else c.strip()[:40] + f"... ({len(c)} characters)"
+                what = "a finite number" if inputs.number_like(c) else "a number"
+                raise RecordingError(f"{source}: line {lineno}, column {j + 1} ({header[j]}): expected {what}, "
+                                     f"found {shown!r}")
             row.append(v)
         rows.append(row)
         if len(rows) > MAX_SAMPLES:

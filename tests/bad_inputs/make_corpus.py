@@ -55,6 +55,9 @@ def robots() -> None:
     l13 = ", ".join(["0.1"] * 13)
     _write("robots/links_13.toml", "[robot]\ng = 9.81\nN = 50.0\nN_exponent = 1\n[links]\n"
            f"l = [{l13}]\ns = [{l13}]\nm = [{l13}]\nIy = [{l13}]\n[motors]\nIa = [{', '.join(['0.0'] * 12)}]\n")
+    # integers no parser can hold as text (decimal beyond Python's 4300 digits) or as a float (hex)
+    _write("robots/integer_5000_digits.toml", _robot_value("N", "1" + "0" * 4999))
+    _write("robots/hex_integer_5000_digits.toml", _robot_value("N", "0x" + "f" * 5000))
 
 
 def _gait(edit) -> str:
@@ -86,6 +89,7 @@ def gaits() -> None:
            _gait(lambda g: g.update(sets=[dict(g["sets"][0], name=f"S{i}") for i in range(40)])))
     _write("gaits/theta0_1e200.json", _gait(lambda g: g["sets"][0].update(theta0=1e200)))
     _write("gaits/links_1.json", _gait(lambda g: g["robot"].update(links=1)))
+    _write("gaits/mu_integer_5000_digits.json", json.dumps(GAIT).replace('"mu": 0.6', '"mu": 1' + "0" * 4999))
 
 
 def _npz(**arrays) -> bytes:
@@ -111,6 +115,11 @@ def recordings() -> None:
     _write("recordings/constant_columns.csv",
            ",".join(cols) + "\n" + "\n".join(",".join(repr(v) for v in r) for r in rows) + "\n")
     _write("recordings/complex_cell.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,1+2j,0.5,2.2,0.6,0.6\n")
+    # numbers float() takes but a recording does not hold: underscores, a bare exponent past the float range
+    _write("recordings/underscore_cell.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,2_9,0.5,2.2,0.6,0.6\n")
+    _write("recordings/exponent_overflow.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,1e999,0.5,2.2,0.6,0.6\n")
+    # a carriage return inside an unquoted cell (csv refuses it in its own words)
+    _write("recordings/carriage_return.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,2.9\r1,0.5,2.2,0.6,0.6\n")
 
 
 def sessions() -> None:

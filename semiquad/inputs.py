@@ -11,6 +11,8 @@ Reading a robot (TOML), a gait (JSON), an identification target file (TOML), a s
 and after parsing, iteratively over the whole document:
 
 * every number finite (TOML ``nan``/``inf``, JSON ``1e400``, integers beyond the float range);
+* every string and key text: no lone surrogates, NUL or other control characters (tab and newline
+  are text), so a name is printed, plotted and written back as it was read;
 * JSON objects without duplicate keys (readers disagree on which value wins, so none is chosen).
 
 Every refusal is raised as the caller's :class:`~semiquad.errors.SemiQuadError` subclass with a
@@ -184,6 +186,22 @@ def number_like(text: str) -> bool:
     return t in ("nan", "inf", "infinity") or bool(_NUMBER.fullmatch(text.strip()))
 
 
+_BAD_TEXT = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\ud800-\udfff]")
+
+
+def text_refusal(text: str) -> str | None:
+    """Why ``text`` cannot be a name, path or note, or None: a lone surrogate (no UTF-8 encodes it, so
+    writing or printing it fails later), a NUL (no path holds it) or another control character
+    (an ANSI escape rewrites the terminal it is printed on). Tabs and newlines are text."""
+    m = _BAD_TEXT.search(text)
+    if m is None:
+        return None
+    shown = repr(text) if len(text) <= 80 else repr(text[:80]) + f"... ({len(text)} characters)"
+    if "\ud800" <= m.group() <= "\udfff":
+        return f"expected UTF-8 text, found a lone surrogate U+{ord(m.group()):04X} in {shown}"
+    return f"expected text without control characters, found {shown}"
+
+
 def _where(path: tuple[Any, ...]) -> str:
     out = ""
     for k in path:
@@ -193,7 +211,7 @@ def _where(path: tuple[Any, ...]) -> str:
 
 def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH, nonfinite: bool = False) -> None:
     """Check a parsed document iteratively: depth <= ``max_depth``, every number finite (unless
-    ``nonfinite``: a report that may hold NaN)."""
+    ``nonfinite``: a report that may hold NaN), every string and key text (:func:`text_refusal`)."""
     stack: list[tuple[tuple[Any, ...], Any]] = [((), obj)]
     while stack:
         path, v = stack.pop()
@@ -201,12 +219,20 @@ def walk(obj: Any, *, source: str, error: ErrorType, max_depth: int = MAX_DEPTH,
             if len(path) >= max_depth:
                 raise error(f"{source}: field '{_where(path)}': nested deeper than {max_depth} levels "
                             f"(expected at most {max_depth})")
+            for k in v:
+                why = text_refusal(k) if isinstance(k, str) else None
+                if why is not None:
+                    raise error(f"{source}: a key of '{_where(path)}': {why}")
             stack.extend((path + (k,), x) for k, x in v.items())
         elif isinstance(v, list):
             if len(path) >= max_depth:
                 raise error(f"{source}: field '{_where(path)}': nested deeper than {max_depth} levels "
                             f"(expected at most {max_depth})")
             stack.extend((path + (i,), x) for i, x in enumerate(v))
+        elif isinstance(v, str):
+            why = text_refusal(v)
+            if why is not None:
+                raise error(f"{source}: field '{_where(path)}': {why}")
         elif isinstance(v, bool):
             continue
         elif isinstance(v, int):

@@ -21,6 +21,8 @@ from typing import Any
 import viser
 from viser import _messages
 
+from semiquad import inputs
+
 
 def refusal(current: Any, new: Any, options: tuple[str, ...] | None = None) -> str | None:
     """Why ``new`` cannot replace a control value like ``current``, or None."""
@@ -37,6 +39,7 @@ def refusal(current: Any, new: Any, options: tuple[str, ...] | None = None) -> s
             return f"expected a text value, found {new!r}"
         if options is not None and new not in options:
             return f"expected one of {list(options)}, found {new!r}"
+        return inputs.text_refusal(new)
     return None
 
 

@@ -52,6 +52,8 @@ ROBOTS = {
     "links_13.toml": r"field 'links.l': expected at most 12 links, found 13",
     "integer_5000_digits.toml": r"expected numbers within the float range \(at most 4300 digits\), found an "
                                 r"integer of 5000 digits",
+    "name_ansi_escape.toml": r"field 'robot.name': expected text without control characters, found "
+                             r"'Semi\\x1b\[2J\\x1b\[31mQuad'",
     "hex_integer_5000_digits.toml": r"field 'robot.N': expected a finite number, found an integer of about 6021 digits",
 }
 GAITS = {
@@ -70,6 +72,11 @@ GAITS = {
     "too_many_sets.json": r"'sets' expected at most 32 constraint sets, found 40",
     "theta0_1e200.json": r"sets\[0\] \(C1\): 'theta0' expected a value within \+-12.57 rad, found 1e\+200",
     "links_1.json": r"'robot.links' expected an integer 2..12, found 1",
+    "robot_file_nul.json": r"field 'robot.file': expected text without control characters, found "
+                           r"'\.\./robots/semi\\x00quad\.toml'",
+    "name_lone_surrogate.json": r"field 'name': expected UTF-8 text, found a lone surrogate U\+D800 in 'gait \\ud800'",
+    "set_name_lone_surrogate.json": r"field '(sets|segments)\[\d\]\.(name|set)': expected UTF-8 text, found a lone "
+                                    r"surrogate U\+DC80",
     "mu_integer_5000_digits.json": r"expected numbers within the float range \(at most 4300 digits\), found an "
                                    r"integer of 5000 digits",
 }
@@ -96,6 +103,7 @@ SESSIONS = {
     "mu_negative.json": r"design: mu: expected a value > 0, found -1.0",
     "deep_nesting.json": r"nested 50000 levels deep: expected at most 32",
     "non_utf8.json": r"expected UTF-8 text, found byte 0xff",
+    "name_ansi_escape.json": r"field 'design.name': expected text without control characters, found 'gait \\x1b\[31m'",
 }
 
 
@@ -638,3 +646,30 @@ def test_csv_cell_beyond_the_line_limit(tmp_path, capsys):
     with pytest.raises(RecordingError, match=match):
         load_recording(f)
     _cli_refuses(["reparam", str(f), "--no-compare"], capsys, match)
+
+
+# --- strings: NUL, lone surrogates, control characters ---------------------------------------------
+
+
+def test_a_nul_byte_in_a_path_is_a_message():
+    with pytest.raises(ParameterError, match=r"robot file: expected a file name, found a NUL byte in it"):
+        load_params("robot\0.toml")
+
+
+def test_text_in_a_dict_from_code_is_checked(tmp_path):
+    from _support import chain_dict
+
+    from semiquad.model.params import params_from_dict
+
+    d = chain_dict(3)
+    d["robot"]["name"] = "arm\x9b31m"  # C1 control: an 8-bit CSI
+    with pytest.raises(ParameterError, match=r"mem: field 'robot.name': expected text without control characters"):
+        params_from_dict(d, source="mem")
+    assert inputs.text_refusal("two\tlines\nof text, ünïcode") is None
+
+
+def test_gui_text_values_are_text():
+    from studio.input_guard import refusal
+
+    assert refusal("gait", "name\x1b[2J") == r"expected text without control characters, found 'name\x1b[2J'"
+    assert refusal("gait", "a new name") is None

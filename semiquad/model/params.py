@@ -243,6 +243,7 @@ def params_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> Robot
     """
     if not isinstance(data, Mapping):
         raise ParameterError(f"{source}: expected a table of sections, found {type(data).__name__}")
+    inputs.walk(data, source=source, error=ParameterError)  # a dict from code or an import: text, depth, finite
     for key in data:
         if key not in SECTIONS:
             raise _fail(source, key, inputs.unknown_key_message(key, SECTIONS, "section"))

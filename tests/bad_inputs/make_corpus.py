@@ -58,6 +58,8 @@ def robots() -> None:
     # integers no parser can hold as text (decimal beyond Python's 4300 digits) or as a float (hex)
     _write("robots/integer_5000_digits.toml", _robot_value("N", "1" + "0" * 4999))
     _write("robots/hex_integer_5000_digits.toml", _robot_value("N", "0x" + "f" * 5000))
+    # an ANSI escape in the name (`semiquad info` and the studio would print it to the terminal)
+    _write("robots/name_ansi_escape.toml", ROBOT.replace('name = "SemiQuad"', 'name = "Semi\\u001b[2J\\u001b[31mQuad"'))
 
 
 def _gait(edit) -> str:
@@ -89,6 +91,10 @@ def gaits() -> None:
            _gait(lambda g: g.update(sets=[dict(g["sets"][0], name=f"S{i}") for i in range(40)])))
     _write("gaits/theta0_1e200.json", _gait(lambda g: g["sets"][0].update(theta0=1e200)))
     _write("gaits/links_1.json", _gait(lambda g: g["robot"].update(links=1)))
+    _write("gaits/robot_file_nul.json", _gait(lambda g: g["robot"].update(file="../robots/semi\0quad.toml")))
+    # a lone surrogate: valid JSON, but no UTF-8 writer (matplotlib, print) can encode it
+    _write("gaits/name_lone_surrogate.json", json.dumps(GAIT).replace('"thesis balanced gait"', '"gait \\ud800"'))
+    _write("gaits/set_name_lone_surrogate.json", json.dumps(GAIT).replace('"C2"', '"C\\udc80"'))
     _write("gaits/mu_integer_5000_digits.json", json.dumps(GAIT).replace('"mu": 0.6', '"mu": 1' + "0" * 4999))
 
 
@@ -151,6 +157,9 @@ def sessions() -> None:
     _write("sessions/mu_negative.json", json.dumps(s))
     _write("sessions/deep_nesting.json", "[" * 50000 + "]" * 50000)
     _write("sessions/non_utf8.json", b'{"schema": "\xff"}')
+    s = session()
+    s["design"]["name"] = "gait \x1b[31m"
+    _write("sessions/name_ansi_escape.json", json.dumps(s))
 
 
 if __name__ == "__main__":

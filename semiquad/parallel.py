@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import numbers
 import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from semiquad.errors import SemiQuadError
 from semiquad.progress import cancelled
+
+#: most local worker processes a run starts
+MAX_WORKERS = 256
 
 
 class ExecutorError(SemiQuadError, ValueError):
@@ -54,6 +58,9 @@ def run_tasks(
             on_result(i, fn(*task))
         return True
     own = executor is None
+    if own and workers is not None and (isinstance(workers, bool) or not isinstance(workers, numbers.Integral)
+                                        or not 1 <= workers <= MAX_WORKERS):
+        raise error(f"workers: expected a whole number of processes 1..{MAX_WORKERS}, found {workers!r}")
     ex = cf.ProcessPoolExecutor(max_workers=workers or 2, mp_context=pool_context()) if own else executor
     if not hasattr(ex, "submit"):
         raise error(f"executor: expected None, 'serial' or an object with submit(), found {type(ex).__name__}")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -270,6 +271,18 @@ def test_complex_arrays_are_refused_in_memory():
     (["reparam", "x.csv", "--phase", "de"], r"argument --phase: invalid choice: 'de'"),
     (["sweep", "--param", "theta0=1:2:3", "--workers", "0"], r"argument --workers"),
     (["optimize", "--maxiter", "-5"], r"argument --maxiter: expected an integer in 1..100000"),
+    (["robustness", "--samples", "1000000000"], r"argument --samples: expected an integer in 1..10000"),
+    (["robustness", "--size", "nan"], r"argument --size: expected a finite number in \[0, 0.5\], found 'nan'"),
+    (["robustness", "--size", "-1"], r"argument --size: expected a finite number in \[0, 0.5\], found '-1'"),
+    (["robustness", "--size", "50"], r"argument --size: expected a finite number in \[0, 0.5\], found '50'"),
+    (["robustness", "--seed", "-1"], r"argument --seed: expected an integer in 0..4294967295, found '-1'"),
+    (["robustness", "--workers", "-1"], r"argument --workers: expected an integer in 0..256, found '-1'"),
+    (["robustness", "--push", "nan"], r"argument --push: expected a finite number in \[0, 100\]"),
+    (["robustness", "--rate", "0"], r"argument --rate: expected a finite number in \(0, 100000\]"),
+    (["robustness", "--terrain", "inf"], r"argument --terrain: expected a finite number in \[0, 0.1\]"),
+    (["walk", "--engine", "mujoco", "--rate", "0"], r"argument --rate: expected a finite number in \(0, 100000\]"),
+    (["walk", "--noise", "nan"], r"argument --noise: expected a finite number in \[0, 1\], found 'nan'"),
+    (["identify", "t.toml", "--max-nfev", "1000000000"], r"argument --max-nfev: expected an integer in 1..100000"),
 ])
 def test_cli_refuses_bad_arguments_with_exit_2(argv, match, capsys):
     with pytest.raises(SystemExit) as e:
@@ -673,3 +686,78 @@ def test_gui_text_values_are_text():
 
     assert refusal("gait", "name\x1b[2J") == r"expected text without control characters, found 'name\x1b[2J'"
     assert refusal("gait", "a new name") is None
+
+
+# --- counts and bounds: the same in the library, the files and the command line --------------------
+
+
+def test_study_settings_are_bounded_in_the_library():
+    pytest.importorskip("mujoco")
+    from semiquad.cli import robustness as cli_robustness
+    from semiquad.engine import robustness as study
+    from semiquad.engine.ideal_study import ideal_tracking_study
+    from semiquad.engine.mujoco_plant import EngineError
+
+    for kwargs, match in (({"size": 50.0}, r"size: expected a finite number in \[0, 0.5\], found 50.0"),
+                          ({"size": math.nan}, r"size: expected a finite number in \[0, 0.5\], found nan"),
+                          ({"seed": -1}, r"seed: expected a whole number in \[0, 4.29497e\+09\], found -1"),
+                          ({"push": -1.0}, r"push: expected a finite number in \[0, 100\], found -1.0"),
+                          ({"rate": 0.0}, r"rate: expected a finite number in \(0, 100000\], found 0.0"),
+                          ({"noise": math.nan}, r"noise: expected a finite number in \[0, 1\], found nan")):
+        with pytest.raises(EngineError, match=match):
+            study.robustness(2, steps=1, executor="serial", **kwargs)
+    with pytest.raises(EngineError, match=r"n: expected a whole number in \[1, 10000\], found 1000000000"):
+        ideal_tracking_study(10**9)
+    with pytest.raises(EngineError, match=r"workers: expected a whole number of processes 1..256, found -1"):
+        study.robustness(1, steps=1, workers=-1)
+    assert (cli_robustness.MAX_STUDY_SAMPLES, cli_robustness.MAX_SIZE, cli_robustness.MAX_PUSH,
+            cli_robustness.MAX_TERRAIN, cli_robustness.MAX_RATE, cli_robustness.MAX_NOISE) == (
+        study.MAX_STUDY_SAMPLES, study.MAX_SIZE, study.MAX_PUSH, study.MAX_TERRAIN, study.MAX_RATE, study.MAX_NOISE)
+
+
+def test_mujoco_walk_refuses_rate_zero_and_nan_noise():
+    pytest.importorskip("mujoco")
+    from semiquad.engine import walk_mujoco
+    from semiquad.engine.mujoco_plant import EngineError
+    from semiquad.walk import design_walk
+
+    plan = design_walk()
+    with pytest.raises(EngineError, match=r"expected a rate > 0 \[Hz\] and a noise std >= 0, found 0.0, 0.0"):
+        walk_mujoco(plan, 1, rate=0.0)
+    with pytest.raises(EngineError, match=r"found 1000.0, nan"):
+        walk_mujoco(plan, 1, noise=math.nan)
+
+
+@pytest.mark.parametrize("line, match", [
+    ("starts = 1000000000", r"fit.starts: expected an integer in 1..1000, found 1000000000"),
+    ("diff_step = 0.0", r"fit.diff_step: expected a number in \(0, 0.1\], found 0.0"),
+    ("diff_step = -1e-6", r"fit.diff_step: expected a number in \(0, 0.1\], found -1e-06"),
+    ("spread = -0.7", r"fit.spread: expected a number in \(0, 10\], found -0.7"),
+    ("max_nfev = 10000000", r"fit.max_nfev: expected an integer in 1..100000, found 10000000"),
+    ("seed = 99999999999", r"fit.seed: expected an integer in 0..4294967295, found 99999999999"),
+])
+def test_target_file_fit_values_are_bounded(line, match, tmp_path, capsys):
+    from semiquad.synthesis.identify_targets import IdentifyError, load_problem
+
+    text = (ROOT / "assets" / "identify" / "thesis.toml").read_text(encoding="utf-8")
+    key = line.split(" = ")[0]
+    new, n = __import__("re").subn(rf"(?m)^{key} = .*$", line, text, count=1)
+    assert n == 1, key
+    f = tmp_path / "t.toml"
+    f.write_text(new, encoding="utf-8")
+    with pytest.raises(IdentifyError, match=match):
+        load_problem(f)
+    _cli_refuses(["identify", str(f)], capsys, match)
+
+
+def test_sweep_grid_and_scheduler_are_messages(capsys):
+    from semiquad.synthesis.sweep import MAX_DESIGNS, SweepError, grid
+
+    with pytest.raises(SweepError, match=rf"grid: expected at most {MAX_DESIGNS} designs, found 10000 x 10000 = "
+                                         r"100000000"):
+        grid({"theta0": np.zeros(10_000), "thetap": np.zeros(10_000)})
+    _cli_refuses(["sweep", "--param", "theta0=2.8:2.9:10000", "--param", "thetap=2.8:2.9:10000"], capsys,
+                 r"grid: expected at most 1000000 designs, found 10000 x 10000 = 100000000")
+    _cli_refuses(["sweep", "--param", "theta0=2.8,2.9", "--scheduler", "bogus://x"], capsys,
+                 r"--scheduler: expected the address of a running dask.distributed scheduler \(tcp://host:port\), "
+                 r"found 'bogus://x'")

@@ -294,7 +294,7 @@ def _mutate(fn) -> dict:
          r"motions\.C2\.set: expected one of \['C1', 'C2'\], found 'C7'"),
         (lambda d: d["sets"]["C1"].update(phi0=[0.5, 2.2]), r"sets\.C1\.phi0: expected 4 entries, found 2"),
         (lambda d: d["robot"].update(Ia=[1e-5]), r"robot\.Ia: expected 4 entries, found 1"),
-        (lambda d: d["fit"].update(starts=0), r"fit\.starts: expected an integer >= 1, found 0"),
+        (lambda d: d["fit"].update(starts=0), r"fit\.starts: expected an integer in 1..1000, found 0"),
         (lambda d: d.pop("target"), r"target: expected an array of tables"),
     ],
 )

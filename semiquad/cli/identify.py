@@ -7,6 +7,7 @@ import argparse
 from semiquad.cli.args import int_in, seed_int
 from semiquad.model.params import load_params
 from semiquad.synthesis.identify import fit, values_from_params, write_robot_file
+from semiquad.synthesis.identify_problem import FIT_BOUNDS
 from semiquad.synthesis.identify_targets import load_problem
 
 
@@ -44,8 +45,10 @@ def register_cli(subparsers) -> None:
     p.add_argument("-o", "--output", help="robot file to write (with provenance)")
     p.add_argument("--starts", type=int_in(1, 1000), help="number of starts (default: the target file's [fit] starts)")
     p.add_argument("--seed", type=seed_int, help="seed of the random starts (default: the target file's)")
-    p.add_argument("--max-nfev", type=int_in(1), help="evaluations per start (default: the target file's)")
-    p.add_argument("--polish-nfev", type=int_in(0), help="iterations polishing the best start (0: none)")
+    p.add_argument("--max-nfev", type=int_in(*FIT_BOUNDS["max_nfev"]),  # type: ignore[arg-type]
+                   help="evaluations per start (default: the target file's)")
+    p.add_argument("--polish-nfev", type=int_in(*FIT_BOUNDS["polish_nfev"]),  # type: ignore[arg-type]
+                   help="iterations polishing the best start (0: none)")
     p.add_argument("--start-from", help="robot file whose values are the first start")
     p.add_argument("--fresh-limits", action="store_true", help="take [limits] from the target file, not the output")
     p.set_defaults(func=_cmd_identify)

@@ -12,7 +12,12 @@ import json
 import sys
 
 from semiquad.atomic_write import atomic_write
+from semiquad.cli.args import float_in, int_in, seed_int
 from semiquad.cli.mujoco_options import add_controller_options, landing
+from semiquad.parallel import MAX_WORKERS
+
+# the bounds of semiquad.engine.robustness.check_settings, without importing MuJoCo for --help
+MAX_STUDY_SAMPLES, MAX_SIZE, MAX_PUSH, MAX_TERRAIN, MAX_RATE, MAX_NOISE = 10_000, 0.5, 100.0, 0.1, 100_000.0, 1.0
 
 
 def _ideal(args) -> int:
@@ -78,18 +83,24 @@ def _cmd(args) -> int:
 
 def register_cli(sub) -> None:
     p = sub.add_parser("robustness", help="walk mismatched robots in MuJoCo (pushes, rough ground) and report")
-    p.add_argument("--samples", type=int, default=50, help="robots drawn (default 50)")
-    p.add_argument("--steps", type=int, default=10, help="steps each (default 10)")
-    p.add_argument("--size", type=float, default=0.1,
-                   help="relative spread of masses, inertias, COMs (lengths: a fifth of it; default 0.1)")
-    p.add_argument("--push", type=float, default=0.0, help="largest push impulse [N s] (default 0)")
-    p.add_argument("--terrain", type=float, default=0.0, help="std of the ground tiles' heights [m] (default 0)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    p.add_argument("--noise", type=float, default=0.0, help="measurement noise std [rad, m]")
+    # bounds: semiquad.engine.robustness.check_settings (the library refuses the same values)
+    p.add_argument("--samples", type=int_in(1, MAX_STUDY_SAMPLES), default=50,
+                   help=f"robots drawn, 1..{MAX_STUDY_SAMPLES} (default 50)")
+    p.add_argument("--steps", type=int_in(1, 1000), default=10, help="steps each, 1..1000 (default 10)")
+    p.add_argument("--size", type=float_in(0.0, MAX_SIZE), default=0.1,
+                   help=f"relative spread of masses, inertias, COMs, 0..{MAX_SIZE:g} (lengths: a fifth of it; "
+                        "default 0.1)")
+    p.add_argument("--push", type=float_in(0.0, MAX_PUSH), default=0.0,
+                   help=f"largest push impulse, 0..{MAX_PUSH:g} [N s] (default 0)")
+    p.add_argument("--terrain", type=float_in(0.0, MAX_TERRAIN), default=0.0,
+                   help=f"std of the ground tiles' heights, 0..{MAX_TERRAIN:g} [m] (default 0)")
+    p.add_argument("--seed", type=seed_int, default=0)
+    p.add_argument("--rate", type=float_in(0.0, MAX_RATE, lo_open=True), default=1000.0, help="control rate [Hz]")
+    p.add_argument("--noise", type=float_in(0.0, MAX_NOISE), default=0.0, help="measurement noise std [rad, m]")
     p.add_argument("--delay", action="store_true", help="one-sample measurement delay")
     add_controller_options(p)
-    p.add_argument("--workers", type=int, default=2, help="processes (0: in this process; default 2)")
+    p.add_argument("--workers", type=int_in(0, MAX_WORKERS), default=2,
+                   help=f"processes, 0..{MAX_WORKERS} (0: in this process; default 2)")
     p.add_argument("--json", help="write the report as JSON to this file")
     p.add_argument("--ideal", action="store_true",
                    help="the robots under perfect tracking of the gait's constraints (no MuJoCo; milliseconds each)")

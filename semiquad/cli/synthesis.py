@@ -176,9 +176,15 @@ def _cmd_sweep(args) -> int:
     executor = "serial" if args.workers == 1 and not args.scheduler else None
     client = None
     if args.scheduler:
-        from distributed import Client
+        try:
+            from distributed import Client
 
-        client = executor = Client(args.scheduler)
+            client = executor = Client(args.scheduler, timeout=30)
+        except ImportError:
+            raise CliInputError("--scheduler: needs the dask.distributed package (pip install distributed)") from None
+        except Exception as e:  # noqa: BLE001 - an address distributed cannot parse or reach: several types
+            raise CliInputError(f"--scheduler: expected the address of a running dask.distributed scheduler "
+                                f"(tcp://host:port), found {args.scheduler!r} ({type(e).__name__}: {e})") from None
 
     def progress(fraction: float, message: str) -> None:
         print(f"\r{message}", end="", file=sys.stderr, flush=True)

@@ -265,8 +265,9 @@ def register_cli(sub) -> None:
     p.add_argument("--json", help="write the report as JSON to this file")
     p.add_argument("--engine", choices=["model", "mujoco"], default="model",
                    help="the plant: the project's 7-DOF model (default) or MuJoCo with contacts")
-    p.add_argument("--rate", type=float, default=1000.0, help="MuJoCo: control rate [Hz] (default 1000)")
-    p.add_argument("--noise", type=float, default=0.0,
+    p.add_argument("--rate", type=float_in(0.0, 100_000.0, lo_open=True), default=1000.0,
+                   help="MuJoCo: control rate [Hz] (default 1000)")
+    p.add_argument("--noise", type=float_in(0.0, 1.0), default=0.0,
                    help="MuJoCo: std of the measurement noise on X [rad, m] (default 0; dX gets 10x it per s)")
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
     p.add_argument("--lead-in", type=float_in(0.0, 4.5), default=None,

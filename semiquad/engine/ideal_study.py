@@ -14,8 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from semiquad.engine.mujoco_plant import EngineError
-from semiquad.engine.robustness import draw_samples, perturbed_params
+from semiquad.engine.robustness import check_settings, draw_samples, perturbed_params
 from semiquad.model.robot import Robot
 from semiquad.model.symmetry import hind_step_robot
 from semiquad.progress import Progress, check_cancel, report
@@ -61,8 +60,7 @@ def ideal_tracking_study(
     Raises:
         EngineError: n < 1.
     """
-    if int(n) != n or n < 1:
-        raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
+    check_settings(n, size=size, seed=seed)
     robot = Robot.load() if robot is None else robot
     nominal = compute_gait(robot, thesis_balanced_gait()) if nominal is None else nominal
     rows = []

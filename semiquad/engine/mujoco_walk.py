@@ -311,9 +311,11 @@ def walk_mujoco(
         raise EngineError(f"observer: expected a bandwidth >= 0 [1/s] (0: none), found {observer!r}")
     params = robot_mismatch or plan.robot.params
     plant = MujocoPlant(params, mu=plan.mu, contact=contact, terrain=terrain)
+    if not (rate > 0 and math.isfinite(rate)) or not (noise >= 0 and math.isfinite(noise)):
+        raise EngineError(f"rate, noise: expected a rate > 0 [Hz] and a noise std >= 0, found {rate!r}, {noise!r}")
     dt = 1.0 / float(rate)
     sub = dt / plant.timestep
-    if not (rate > 0 and abs(sub - round(sub)) < 1e-9 and round(sub) >= 1):
+    if not (abs(sub - round(sub)) < 1e-9 and round(sub) >= 1):
         raise EngineError(f"rate: expected a rate whose period is a multiple of the {plant.timestep:g} s "
                           f"timestep, found {rate!r} Hz")
     vnoise = 10.0 * noise if velocity_noise is None else float(velocity_noise)

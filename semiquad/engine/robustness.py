@@ -50,9 +50,46 @@ class Sample(NamedTuple):
     terrain_std: float
 
 
+#: bounds of a study's settings, checked before any sample is drawn (:func:`check_settings`)
+MAX_STUDY_SAMPLES = 10_000
+MAX_SIZE = 0.5  # +-50 % on masses, inertias, COMs: every one stays positive
+MAX_PUSH = 100.0  # [N s]
+MAX_TERRAIN = 0.1  # [m] std of the tiles' heights
+MAX_RATE = 100_000.0  # [Hz]
+MAX_NOISE = 1.0  # [rad, m]
+MAX_SEED = 2**32 - 1
+
+
+def _bounded(name: str, v: Any, lo: float, hi: float, *, lo_open: bool = False, whole: bool = False) -> None:
+    ok = (not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v)
+          and (v > lo if lo_open else v >= lo) and v <= hi and (not whole or float(v).is_integer()))
+    if not ok:
+        kind = "a whole number" if whole else "a finite number"
+        rule = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        raise EngineError(f"{name}: expected {kind} in {rule}, found {v!r}")
+
+
+def check_settings(n: int, *, size: float = 0.1, push: float = 0.0, terrain: float = 0.0, seed: int = 0,
+                   rate: float | None = None, noise: float = 0.0) -> None:
+    """Refuse a study's settings outside their bounds (the constants above) with :class:`EngineError`."""
+    _bounded("n", n, 1, MAX_STUDY_SAMPLES, whole=True)
+    _bounded("size", size, 0.0, MAX_SIZE)
+    _bounded("push", push, 0.0, MAX_PUSH)
+    _bounded("terrain", terrain, 0.0, MAX_TERRAIN)
+    _bounded("seed", seed, 0, MAX_SEED, whole=True)
+    if rate is not None:
+        _bounded("rate", rate, 0.0, MAX_RATE, lo_open=True)
+    _bounded("noise", noise, 0.0, MAX_NOISE)
+
+
 def draw_samples(n: int, *, size: float = 0.1, push: float = 0.0, terrain: float = 0.0, seed: int = 0,
                  step_time: float = 7.3) -> list[Sample]:
-    """The n perturbations of the study (module docstring); ``step_time``: the nominal first step [s]."""
+    """The n perturbations of the study (module docstring); ``step_time``: the nominal first step [s].
+
+    Raises:
+        EngineError: a setting outside its bounds (:func:`check_settings`).
+    """
+    check_settings(n, size=size, push=push, terrain=terrain, seed=seed)
     out = []
     for i in range(n):
         rng = np.random.default_rng(seed + i)
@@ -169,8 +206,7 @@ def robustness(
     Raises:
         EngineError: n < 1 or an executor without ``submit``.
     """
-    if int(n) != n or n < 1:
-        raise EngineError(f"n: expected a whole number >= 1, found {n!r}")
+    check_settings(n, size=size, push=push, terrain=terrain, seed=seed, rate=rate, noise=noise)
     samples = draw_samples(int(n), size=size, push=push, terrain=terrain, seed=seed)
     args = (steps, rate, noise, delay, float(landing_depth), float(observer), estimate, landing_direction)
     rows: list[dict[str, Any]] = []

@@ -74,12 +74,22 @@ class TargetSpec:
 
 @dataclass(frozen=True)
 class FitOptions:
+    """The ``[fit]`` table; bounds in :data:`FIT_BOUNDS`."""
+
     starts: int = 6
     seed: int = 0
     max_nfev: int = 30  # iterations of each start
     polish_nfev: int = 200  # iterations polishing the best start
     spread: float = 0.7  # std of the random starts, in prior sigmas
     diff_step: float = 1e-6  # relative finite-difference step of least_squares
+
+
+#: (lowest, highest) of each [fit] value, the command line's --starts etc. included; spread and
+#: diff_step must also be > 0 (a spread of 0 repeats the first start, a step of 0 divides by zero)
+FIT_BOUNDS: dict[str, tuple[float, float]] = {
+    "starts": (1, 1000), "seed": (0, 2**32 - 1), "max_nfev": (1, 100_000), "polish_nfev": (0, 100_000),
+    "spread": (0.0, 10.0), "diff_step": (0.0, 0.1),
+}
 
 
 @dataclass(frozen=True, eq=False)

@@ -38,6 +38,7 @@ from semiquad import inputs
 from semiquad.model import params as _params
 from semiquad.model.params import Limits, frozen_array
 from semiquad.synthesis.identify_problem import (
+    FIT_BOUNDS,
     FitOptions,
     IdentifyError,
     IdentifyProblem,
@@ -255,8 +256,15 @@ def problem_from_dict(data: Mapping[str, Any], source: str = "<memory>", text_ha
     if not isinstance(fit_tbl, dict):
         raise _err(source, "fit", f"expected a table, found {fit_tbl!r}")
     for k in ("starts", "seed", "max_nfev", "polish_nfev"):
-        if k in fit_tbl and (not isinstance(fit_tbl[k], int) or isinstance(fit_tbl[k], bool) or fit_tbl[k] < (0 if k == "seed" else 1)):
-            raise _err(source, f"fit.{k}", f"expected an integer >= {0 if k == 'seed' else 1}, found {fit_tbl[k]!r}")
+        lo, hi = FIT_BOUNDS[k]
+        v = fit_tbl.get(k)
+        if k in fit_tbl and (not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi):
+            raise _err(source, f"fit.{k}", f"expected an integer in {lo}..{hi}, found {v!r}")
+    for k in ("spread", "diff_step"):
+        lo, hi = FIT_BOUNDS[k]
+        v = _num(fit_tbl, k, "fit", source, 1.0)
+        if not lo < v <= hi:
+            raise _err(source, f"fit.{k}", f"expected a number in ({lo:g}, {hi:g}], found {v!r}")
     fit = FitOptions(
         starts=fit_tbl.get("starts", FitOptions.starts),
         seed=fit_tbl.get("seed", FitOptions.seed),

@@ -46,6 +46,10 @@ MARGINS = ("contact", "friction", "clearance", "joint range", "joint speed", "to
 COLUMNS = ("oscillates", "period", "turning", "half_period") + tuple("margin_" + m.replace(" ", "_") for m in MARGINS)
 
 
+#: most designs one sweep tabulates (a grid's product of axis sizes, or a sample's n)
+MAX_DESIGNS = 1_000_000
+
+
 class SweepError(SemiQuadError, ValueError):
     """A sweep is ill-posed (unknown parameter, empty axis, bad executor)."""
 
@@ -73,6 +77,10 @@ def grid(axes: Mapping[str, npt.ArrayLike]) -> tuple[tuple[str, ...], NDArray[np
     vals = [np.asarray(axes[k], dtype=float).ravel() for k in names]
     if not names or any(v.size == 0 for v in vals):
         raise SweepError("grid: expected at least one axis, each with at least one value")
+    total = math.prod(v.size for v in vals)
+    if total > MAX_DESIGNS:
+        sizes = " x ".join(str(v.size) for v in vals)
+        raise SweepError(f"grid: expected at most {MAX_DESIGNS} designs, found {sizes} = {total}")
     return names, np.array(list(itertools.product(*vals)), dtype=float).reshape(-1, len(names))
 
 
@@ -83,8 +91,9 @@ def sample(
     from scipy.stats import qmc
 
     names = tuple(bounds)
-    if not names or n < 1:
-        raise SweepError(f"sample: expected at least one parameter and n >= 1, found {len(names)} and {n}")
+    if not names or not 1 <= n <= MAX_DESIGNS:
+        raise SweepError(f"sample: expected at least one parameter and 1 <= n <= {MAX_DESIGNS}, found "
+                         f"{len(names)} and {n}")
     lo = np.array([bounds[k][0] for k in names], dtype=float)
     hi = np.array([bounds[k][1] for k in names], dtype=float)
     if np.any(hi < lo):

@@ -24,11 +24,25 @@ from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
 from semiquad.vhc.constraints import ConstraintSet, linear_constraints, polynomial_constraints
 from semiquad.vhc.gait import Gait, Segment, Until, compute_gait
-from semiquad.vhc.gaitfile import GaitDocument
+from semiquad.vhc.gaitfile import MAX_ANGLE, MAX_MU, GaitDocument
 
 
 class DesignError(SemiQuadError, ValueError):
     """An edit names an unknown value or gives it an invalid value."""
+
+
+#: the range of every value an edit may set, a slider's or a restored session's alike: Q and R as
+#: their log10 sliders allow (10^-3..10^3), the perturbation as its slider, mu and the angles as a
+#: gait file allows (a slider's range around the value lies inside)
+VALUE_RANGES: dict[str, tuple[float, float]] = {
+    "mu": (0.0, MAX_MU), "Q": (1e-3, 1e3), "R": (1e-3, 1e3), "perturbation": (0.0, 0.1),
+    "angle": (-MAX_ANGLE, MAX_ANGLE),
+}
+
+
+def value_range(key: str) -> tuple[float, float]:
+    """[lo, hi] of the value under ``key`` (:data:`VALUE_RANGES`; mu must also be > 0)."""
+    return VALUE_RANGES.get(key, VALUE_RANGES["angle"])
 
 
 @dataclass(frozen=True)
@@ -145,7 +159,7 @@ class Design:
         field, _, idx = rest.partition(".")
         if field in ("theta0", "thetap") and not idx:
             return getattr(s, field)
-        if field in ("phi0", "phip") and idx.isdigit() and int(idx) < len(s.phi0):
+        if field in ("phi0", "phip") and idx.isdigit() and int(idx) < len(getattr(s, field)):
             return getattr(s, field)[int(idx)]
         raise DesignError(f"unknown key {key!r}; expected one of {self.keys()}")
 
@@ -208,9 +222,12 @@ class Design:
                 raise DesignError(f"{key}: expected 'turning' or 'theta', found {value!r}")
             return self._replace_switch(head, until="theta" if value == "theta" else "turning")
         v = _finite(key, value)
+        lo, hi = value_range(head if not rest else "angle")
+        if not rest and head != "perturbation" and v <= 0:
+            raise DesignError(f"{key}: expected a value > 0, found {v!r}")
+        if not lo <= v <= hi:
+            raise DesignError(f"{key}: expected a value in [{lo:.6g}, {hi:.6g}], found {v:.6g}")
         if not rest:
-            if head != "perturbation" and v <= 0:
-                raise DesignError(f"{key}: expected a value > 0, found {v!r}")
             changes: dict[str, Any] = {head: v}
             return dataclasses.replace(self, **changes)
         if head.startswith("seg"):

@@ -30,8 +30,10 @@ from typing import Any
 from semiquad import inputs
 from semiquad.atomic_write import atomic_write
 from semiquad.errors import SemiQuadError
+from semiquad.model.params import MAX_LINKS
 from semiquad.vhc.gait import STEP_KINDS
-from studio.design import Design, DesignError
+from semiquad.vhc.gaitfile import MAX_COEFFICIENT, MAX_ORDER, MAX_SEGMENTS, MAX_SETS
+from studio.design import Design
 
 log = logging.getLogger(__name__)
 
@@ -98,9 +100,25 @@ def _object(v: Any, where: str, keys: tuple[str, ...]) -> dict:
 
 
 def _check_design_json(d: Any, where: str) -> None:
-    """Types of every field of :meth:`Design.to_json`'s output (Design.from_json casts silently)."""
+    """Types and shapes of every field of :meth:`Design.to_json`'s output (Design.from_json casts
+    silently): every set of one robot (phi0, phip of n - 1 angles; fixed sets' coefficients n rows
+    of one length, the gait file's order and magnitude bounds), counts within a gait file's."""
     d = _object(d, where, _DESIGN_KEYS)
-    for i, st in enumerate(_list(d.get("sets"), f"{where}.sets")):
+    sets, fixed, segments = (_list(d.get(k), f"{where}.{k}") for k in ("sets", "fixed_sets", "segments"))
+    if len(sets) + len(fixed) > MAX_SETS or len(segments) > MAX_SEGMENTS:
+        raise SessionError(f"{where}: expected at most {MAX_SETS} sets and {MAX_SEGMENTS} segments, found "
+                           f"{len(sets) + len(fixed)} and {len(segments)}")
+    n: int | None = None  # the robot's coordinates, from the first set
+
+    def same_n(k: int, w: str, what: str) -> None:
+        nonlocal n
+        if not 2 <= k <= MAX_LINKS:
+            raise SessionError(f"{w}: expected {what} for 2..{MAX_LINKS} coordinates, found {k}")
+        if n is not None and k != n:
+            raise SessionError(f"{w}: expected {what} for {n} coordinates (as the first set), found {k}")
+        n = k
+
+    for i, st in enumerate(sets):
         w = f"{where}.sets[{i}]"
         st = _object(st, w, ("name", "theta0", "phi0", "thetap", "phip"))
         if not isinstance(st.get("name"), str):
@@ -110,15 +128,25 @@ def _check_design_json(d: Any, where: str) -> None:
         for k in ("phi0", "phip"):
             for j, x in enumerate(_list(st.get(k), f"{w}.{k}")):
                 _number(x, f"{w}.{k}[{j}]")
-    for i, f in enumerate(_list(d.get("fixed_sets"), f"{where}.fixed_sets")):
+        if len(st["phip"]) != len(st["phi0"]):
+            raise SessionError(f"{w}.phip: expected {len(st['phi0'])} angles (as phi0), found {len(st['phip'])}")
+        same_n(len(st["phi0"]) + 1, f"{w}.phi0", "angles")
+    for i, f in enumerate(fixed):
         w = f"{where}.fixed_sets[{i}]"
         f = _object(f, w, ("name", "coefficients", "phase"))
         if not isinstance(f.get("name"), str) or f.get("phase") not in ("q1", "general"):
             raise SessionError(f"{w}: expected a string name and phase 'q1' or 'general', found {f!r}")
-        for r, row in enumerate(_list(f.get("coefficients"), f"{w}.coefficients")):
+        rows = _list(f.get("coefficients"), f"{w}.coefficients")
+        for r, row in enumerate(rows):
             for j, x in enumerate(_list(row, f"{w}.coefficients[{r}]")):
                 _number(x, f"{w}.coefficients[{r}][{j}]")
-    for i, sg in enumerate(_list(d.get("segments"), f"{where}.segments")):
+                if abs(x) > MAX_COEFFICIENT:
+                    raise SessionError(f"{w}.coefficients[{r}][{j}]: expected |c| <= {MAX_COEFFICIENT:g}, found {x!r}")
+            if not 1 <= len(row) <= MAX_ORDER + 1 or len(row) != len(rows[0]):
+                raise SessionError(f"{w}.coefficients[{r}]: expected {len(rows[0])} coefficients (as row 0, at "
+                                   f"most {MAX_ORDER + 1}), found {len(row)}")
+        same_n(len(rows), f"{w}.coefficients", "rows")
+    for i, sg in enumerate(segments):
         w = f"{where}.segments[{i}]"
         sg = _object(sg, w, ("set", "mirrored", "until", "theta_switch", "start_theta", "start_dtheta"))
         if not isinstance(sg.get("set"), str) or not isinstance(sg.get("mirrored", False), bool):
@@ -161,9 +189,10 @@ def parse_session(data: str | bytes, source: str, *, now: float | None = None) -
     _check_design_json(doc.get("design"), f"{source}: design")
     try:
         design = Design.from_json(doc["design"])
-        for key in design.keys():  # the same rules as a slider edit
+        for key in design.keys():  # the same rules and ranges as a slider edit
             design.with_value(key, design.value(key))
-    except DesignError as e:
+        design.to_gait()  # it builds: sets not degenerate, segments naming sets, switches in range
+    except SemiQuadError as e:
         raise SessionError(f"{source}: design: {e}") from None
     return Session(design, float(saved_at), str(doc.get("source", "")))
 

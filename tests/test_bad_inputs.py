@@ -105,6 +105,13 @@ SESSIONS = {
     "deep_nesting.json": r"nested 50000 levels deep: expected at most 32",
     "non_utf8.json": r"expected UTF-8 text, found byte 0xff",
     "name_ansi_escape.json": r"field 'design.name': expected text without control characters, found 'gait \\x1b\[31m'",
+    "phip_shorter_than_phi0.json": r"design.sets\[0\].phip: expected 4 angles \(as phi0\), found 2",
+    "fixed_set_ragged.json": r"design.fixed_sets\[0\].coefficients\[4\]: expected 2 coefficients \(as row 0, at most "
+                             r"25\), found 1",
+    "q_1e300.json": r"design: Q: expected a value in \[0.001, 1000\], found 1e\+300",
+    "perturbation_-1e300.json": r"design: perturbation: expected a value in \[0, 0.1\], found -1e\+300",
+    "mu_1e300.json": r"design: mu: expected a value in \[0, 10\], found 1e\+300",
+    "theta0_1e300.json": r"design: C1.theta0: expected a value in \[-12.5664, 12.5664\], found 1e\+300",
 }
 
 
@@ -761,3 +768,40 @@ def test_sweep_grid_and_scheduler_are_messages(capsys):
     _cli_refuses(["sweep", "--param", "theta0=2.8,2.9", "--scheduler", "bogus://x"], capsys,
                  r"--scheduler: expected the address of a running dask.distributed scheduler \(tcp://host:port\), "
                  r"found 'bogus://x'")
+
+
+# --- restored sessions: the ranges and shapes of an edit; no temporary file outlives a kill ----------
+
+
+@pytest.mark.parametrize("name", ["phip_shorter_than_phi0.json", "fixed_set_ragged.json", "q_1e300.json"])
+def test_studio_restores_nothing_out_of_range_and_starts(name, tmp_path):
+    from studio.app import Studio
+
+    f = tmp_path / "session.json"
+    shutil.copy(CORPUS / "sessions" / name, f)
+    s = Studio(sq.Robot.load(), load_gait(), port=0, autosave=f, restore="yes", coalesce=0.0, with_controller=False)
+    try:
+        assert s.state.design == s.state.loaded and s.state.revision == 0 and not f.exists()
+        assert next(tmp_path.glob("session.json.corrupt-*")).read_bytes() == (CORPUS / "sessions" / name).read_bytes()
+    finally:
+        s.close()
+
+
+def test_stale_autosave_temporaries_are_removed(tmp_path):
+    from studio.state import STALE_TEMPORARY_AGE, load_session, write_session
+
+    f = tmp_path / "session.json"
+    write_session(f, __import__("studio.design", fromlist=["Design"]).Design.from_document(load_gait()), "t")
+    stale = tmp_path / ".session.json.abc123.tmp"  # what a kill -9 mid-write leaves
+    stale.write_text('{"sch')
+    fresh = tmp_path / ".session.json.def456.tmp"  # another studio's write in progress: kept
+    fresh.write_text("{")
+    other = tmp_path / ".notes.txt.x.tmp"
+    other.write_text("x")
+    old = stale.stat().st_mtime - STALE_TEMPORARY_AGE - 10
+    os.utime(stale, (old, old))
+    os.utime(other, (old, old))
+    session, warning = load_session(f)
+    assert session is not None and warning is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".notes.txt.x.tmp", ".session.json.def456.tmp",
+                                                         "session.json"]

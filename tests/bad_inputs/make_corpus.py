@@ -160,6 +160,20 @@ def sessions() -> None:
     s = session()
     s["design"]["name"] = "gait \x1b[31m"
     _write("sessions/name_ansi_escape.json", json.dumps(s))
+    # a restore takes the same ranges and shapes as a slider edit
+    s = session()
+    s["design"]["sets"][0]["phip"] = s["design"]["sets"][0]["phip"][:2]
+    _write("sessions/phip_shorter_than_phi0.json", json.dumps(s))
+    s = session()
+    s["design"]["fixed_sets"] = [{"name": "P1", "phase": "q1", "coefficients": [[1.0, 0.0]] * 4 + [[0.5]]}]
+    _write("sessions/fixed_set_ragged.json", json.dumps(s))
+    for key, value in (("Q", 1e300), ("perturbation", -1e300), ("mu", 1e300)):
+        s = session()
+        s["design"][key] = value
+        _write(f"sessions/{key.lower()}_{value:g}.json".replace("+", ""), json.dumps(s))
+    s = session()
+    s["design"]["sets"][0]["theta0"] = 1e300
+    _write("sessions/theta0_1e300.json", json.dumps(s))
 
 
 if __name__ == "__main__":

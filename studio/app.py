@@ -28,7 +28,7 @@ from studio import chart_wire, controller, panels
 from studio.design import Design, DesignError
 from studio.files import MAX_UPLOAD, FilesTab
 from studio.host import Upload
-from studio.input_guard import guard_gui_updates
+from studio.input_guard import guard_frames, guard_gui_updates
 from studio.origin import format_url, guarded_server, policy_for
 from studio.page import PageHooks
 from studio.pipeline import FastResult, SegmentCache
@@ -102,6 +102,7 @@ class Studio(ResultPublishing):
         # the workers exist before anything can reach the server; edits wait for _ready
         self.fast = LatestWorker(self._run_fast, name="studio-fast")
         self.slow = LatestWorker(self._run_slow, name="studio-background")
+        guard_frames()  # before any page can connect
         with guarded_server(policy_for(host, allowed_origins)):
             self.server = viser.ViserServer(host=host, port=port, label="SemiQuad Studio", verbose=False)
         # Served from here on; trimesh and scipy (synthesis, walk, control) load only now (issue 14)

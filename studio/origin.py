@@ -63,7 +63,13 @@ class OriginPolicy:
     allowed_origins: tuple[str, ...] = ()
 
     def refusal(self, headers: Any) -> str | None:
-        """Why a request with these headers is refused, or None when it is allowed."""
+        """Why a request with these headers is refused, or None when it is allowed (a Host or Origin
+        header given twice is refused: which one a proxy or browser meant cannot be known)."""
+        for name in ("Host", "Origin"):
+            values = headers.get_all(name) if hasattr(headers, "get_all") else (
+                [headers[name]] if name in headers else [])
+            if len(values) > 1:
+                return f"{len(values)} {name} headers (expected at most one)"
         origin = headers.get("Origin")
         if origin is not None and origin.rstrip("/") in {o.rstrip("/") for o in self.allowed_origins}:
             return None

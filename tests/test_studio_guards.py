@@ -174,3 +174,100 @@ def test_a_failing_autosave_stays_on_screen_until_it_works(tmp_path):
         assert not w.visible and (blocker / "session.json").exists()
     finally:
         s.close()
+
+
+# --- GUI updates of other props, integers no broadcast can carry ----------------------------------
+
+
+def _send_updates(studio: Studio, uuid, updates) -> None:
+    msg = _messages.GuiUpdateMessage(uuid, updates)
+    for cb in studio.server.gui._websock_interface._incoming_handlers[_messages.GuiUpdateMessage]:
+        out = cb(ClientId(0), msg)
+        if asyncio.iscoroutine(out):
+            runner = threading.Thread(target=asyncio.run, args=(out,))
+            runner.start()
+            runner.join(30)
+
+
+def test_a_huge_seed_is_refused_before_viser_casts_it(studio):
+    seed = studio.optimize_panel.seed
+    before = seed.value
+    _send_updates(studio, seed._impl.uuid, {"value": 1e308})
+    assert seed.value == before and isinstance(seed.value, int)
+    assert "edit refused: seed: expected a whole number within +-2^53, found 1e+308" in studio.status[0]
+    _send_updates(studio, seed._impl.uuid, {"value": -3})  # the box's min is 0
+    assert seed.value == before and "expected a number in [0, inf], found -3" in studio.status[0]
+    _send_updates(studio, seed._impl.uuid, {"value": 7})
+    assert seed.value == 7
+
+
+@pytest.mark.parametrize("updates", [{"update_cb": []}, {"removed": True}, {"props": None},
+                                     {"value": 2.9, "update_cb": []}, {}])
+def test_only_the_value_is_updated_from_a_page(studio, updates):
+    key = "C1.theta0"
+    h = studio.all_inputs()[key]
+    state = h._impl
+    callbacks, props = list(state.update_cb), state.props
+    _send_updates(studio, state.uuid, dict(updates))
+    assert state.update_cb == callbacks and state.props is props and not state.removed
+    assert "expected an update of the value only" in studio.status[0]
+    old = studio.state.design.value(key)
+    h.value = old + 0.001  # the control still edits
+    assert studio.state.design.value(key) == pytest.approx(old + 0.001)
+    assert studio.wait_idle(TIMEOUT)
+
+
+def test_duplicate_host_or_origin_headers_are_403(studio):
+    def status(headers: list[tuple[str, str]]) -> int:
+        c = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=10)
+        c.putrequest("GET", "/", skip_host=True)
+        for k, v in headers:
+            c.putheader(k, v)
+        c.endheaders()
+        return c.getresponse().status
+
+    here = f"127.0.0.1:{studio.port}"
+    assert status([("Host", here)]) == 200
+    assert status([("Host", here), ("Host", here)]) == 403
+    assert status([("Host", here), ("Origin", f"http://{here}"), ("Origin", f"http://{here}")]) == 403
+
+
+@pytest.mark.parametrize("frame", [
+    b"\xc1\xc1 not msgpack",
+    "a text frame",
+    b"\x81\xa4type\xa9NoSuchMsg",  # {"type": "NoSuchMsg"}
+    None,  # a GuiUpdateMessage whose uuid is a list (built below)
+])
+def test_malformed_frames_are_dropped_with_one_line(studio, frame, caplog):
+    import msgspec
+
+    from studio.input_guard import decode_frame
+
+    if frame is None:
+        frame = msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": [1, 2], "updates": {"value": 1}})
+    message, why = decode_frame(frame, _messages.Message)
+    assert message is None and why
+    # through a real connection: the frame is dropped and the page stays connected and served
+    port = studio.port
+    import viser
+
+    with wsc.connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], open_timeout=10) as ws:
+        ws.send(frame)
+        ws.send(msgspec.msgpack.encode({"type": "NoSuchMsg"}))
+        ws.recv(timeout=30)  # still served: viser's messages keep coming
+    assert _handshake(port, f"http://127.0.0.1:{port}") == "open"
+    tracebacks = [r for r in caplog.records if r.exc_info or "Traceback" in r.getMessage()]
+    assert not tracebacks
+    assert any("dropped a malformed message from a page" in r.getMessage() for r in caplog.records)
+
+
+def test_well_formed_page_messages_still_decode():
+    from studio.input_guard import decode_frame
+
+    msg = _messages.GuiUpdateMessage("abc", {"value": 1.5})
+    out, why = decode_frame(__import__("msgspec").msgpack.encode(msg.as_serializable_dict()), _messages.Message)
+    assert why is None and out == msg
+    cam = _messages.ViewerCameraMessage((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 1.0, 0.01, 100.0, 480, 640,
+                                        (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    out, why = decode_frame(__import__("msgspec").msgpack.encode(cam.as_serializable_dict()), _messages.Message)
+    assert why is None and out == cam

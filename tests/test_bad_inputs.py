@@ -55,6 +55,8 @@ ROBOTS = {
                                 r"integer of 5000 digits",
     "name_ansi_escape.toml": r"field 'robot.name': expected text without control characters, found "
                              r"'Semi\\x1b\[2J\\x1b\[31mQuad'",
+    "singular_mass_matrix.toml": r"field 'links': link 5 \(the last\): expected it to add inertia to the mass "
+                                 r"matrix .*found its COM on the joint \(c = 0 m\), Iy = 0 and Ia = 0",
     "hex_integer_5000_digits.toml": r"field 'robot.N': expected a finite number, found an integer of about 6021 digits",
 }
 GAITS = {
@@ -805,3 +807,38 @@ def test_stale_autosave_temporaries_are_removed(tmp_path):
     assert session is not None and warning is None
     assert sorted(p.name for p in tmp_path.iterdir()) == [".notes.txt.x.tmp", ".session.json.def456.tmp",
                                                          "session.json"]
+
+
+# --- physically impossible robots ------------------------------------------------------------------
+
+
+def test_point_masses_are_robots_but_a_massless_last_joint_is_not():
+    from _support import chain_dict
+
+    from semiquad.model.params import params_from_dict
+
+    d = chain_dict(3)
+    d["links"]["Iy"] = [0.0, 0.0, 0.0]  # point masses off their joints: a regular mass matrix
+    d["links"]["s"][1] = 0.0  # a middle link's mass on its joint: the next joints still move mass
+    d["motors"]["Ia"] = [0.0, 0.0]
+    p = params_from_dict(d, source="points")
+    M = sq.Robot(p, compiled=False).mass_matrix(np.array([2.9, 0.4, 0.3]))
+    assert np.linalg.eigvalsh(M).min() > 1e-6
+    d["links"]["s"][2] = 0.0
+    with pytest.raises(ParameterError, match=r"points: field 'links': link 3 \(the last\)"):
+        params_from_dict(d, source="points")
+    d["motors"]["Ia"] = [0.0, 1e-4]  # a rotor on the last joint turns with it
+    assert params_from_dict(d, source="points").n == 3
+
+
+def test_urdf_links_outside_the_chain_are_refused():
+    from semiquad.model.urdf_import import UrdfError, loads_urdf
+
+    loop = ('<link name="a"/><link name="b"/>'
+            '<joint name="ab" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/></joint>'
+            '<joint name="ba" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 1 0"/></joint>'
+            "</robot>")
+    text = _urdf(**{"</robot>": loop})
+    with pytest.raises(UrdfError, match=r"robot.urdf: links \['a', 'b'\] are not connected to the root link "
+                                        r"'ground' \(a detached loop\): expected one tree"):
+        loads_urdf(text, "robot.urdf")

@@ -300,6 +300,16 @@ def params_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> Robot
     reflected = Ia * N**N_exponent
     _check(reflected <= MAX_REFLECTED_INERTIA, source, "motors.Ia", Ia,
            f"a reflected inertia Ia N^N_exponent <= {MAX_REFLECTED_INERTIA:g} kg m^2")
+    # the last joint turns the last link only: with its COM on that joint, no inertia of its own and
+    # no rotor, nothing moves with it and the mass matrix is singular at every configuration (every
+    # other joint moves a mass at least a link length away, as every l > 0 and m > 0)
+    c_last = l[-1] - s[-1] if s_from_end[-1] else s[-1]
+    last = Iy[-1] + m[-1] * c_last**2 + reflected[-1]
+    if not last > 1e-12 * float(np.sum(m)) * float(np.sum(l)) ** 2:
+        raise _fail(source, "links", f"link {n} (the last): expected it to add inertia to the mass matrix (a COM "
+                                     "off its joint, Iy > 0 or a rotor Ia > 0), found its COM on the joint "
+                                     f"(c = {c_last:.3g} m), Iy = {Iy[-1]:.3g} and Ia = {Ia[-1]:.3g}: the mass "
+                                     "matrix would be singular")
     if not 0 < g <= MAX_GRAVITY:
         raise _fail(source, "robot.g", f"expected gravity 0 < g <= {MAX_GRAVITY:g} m/s^2 (the reduced dynamics "
                                        f"need gravity to move), found {g!r}")

@@ -156,6 +156,19 @@ def tree(root: ET.Element, source: str) -> tuple[str, dict[str, ET.Element], dic
     roots = [n for n in links if n not in child_of]
     if len(roots) != 1:
         raise UrdfError(f"{source}: expected one root link, found {len(roots)}: {roots[:5]}")
+    children: dict[str, list[str]] = {}
+    for j in joints.values():
+        children.setdefault(j.parent, []).append(j.child)
+    reached, todo = {roots[0]}, [roots[0]]
+    while todo:
+        for c in children.get(todo.pop(), ()):
+            if c not in reached:
+                reached.add(c)
+                todo.append(c)
+    detached = [n for n in links if n not in reached]
+    if detached:  # every link is some joint's child, so these form a loop of their own
+        raise UrdfError(f"{source}: links {detached[:5]} are not connected to the root link {roots[0]!r} (a "
+                        "detached loop): expected one tree")
     return roots[0], links, joints
 
 

@@ -32,11 +32,11 @@ def _robot_value(key: str, value: str) -> str:
     return out
 
 
-def _links_array(key: str, index: int, value: str) -> str:
-    m = re.search(rf"(?ms)^{key} = \[\n(.*?)\]", ROBOT)
+def _links_array(key: str, index: int, value: str, text: str = ROBOT) -> str:
+    m = re.search(rf"(?ms)^{key} = \[\n(.*?)\]", text)
     rows = m.group(1).splitlines()
     rows[index] = f"    {value},"
-    return ROBOT[: m.start(1)] + "\n".join(rows) + "\n" + ROBOT[m.end(1):]
+    return text[: m.start(1)] + "\n".join(rows) + "\n" + text[m.end(1):]
 
 
 def robots() -> None:
@@ -58,6 +58,10 @@ def robots() -> None:
     # integers no parser can hold as text (decimal beyond Python's 4300 digits) or as a float (hex)
     _write("robots/integer_5000_digits.toml", _robot_value("N", "1" + "0" * 4999))
     _write("robots/hex_integer_5000_digits.toml", _robot_value("N", "0x" + "f" * 5000))
+    # the last link with its COM on its joint (s measured from the knee), no inertia, no rotor:
+    # nothing turns with the last joint, the mass matrix is singular
+    _write("robots/singular_mass_matrix.toml",
+           _links_array("Ia", 3, "0.0", _links_array("Iy", 4, "0.0", _links_array("s", 4, "0.0"))))
     # an ANSI escape in the name (`semiquad info` and the studio would print it to the terminal)
     _write("robots/name_ansi_escape.toml", ROBOT.replace('name = "SemiQuad"', 'name = "Semi\\u001b[2J\\u001b[31mQuad"'))
 

@@ -842,3 +842,34 @@ def test_urdf_links_outside_the_chain_are_refused():
     with pytest.raises(UrdfError, match=r"robot.urdf: links \['a', 'b'\] are not connected to the root link "
                                         r"'ground' \(a detached loop\): expected one tree"):
         loads_urdf(text, "robot.urdf")
+
+
+# --- the shipped gaits through every command that takes a gait -------------------------------------
+
+
+def test_figures_of_a_one_segment_gait_on_a_two_link_robot(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli(["figures", str(out), "--gait", str(ROOT / "assets" / "gaits" / "acrobot.json")]) == 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "Figure 8 left out: the gait has one segment" in err
+    assert "Figures 13-15 left out" in err and "this robot has 2 links" in err
+    assert sorted(p.name for p in out.iterdir()) == ["figure7_C1.png", "figure7_C1.svg",
+                                                     "figure9_gait_phase_portraits.png",
+                                                     "figure9_gait_phase_portraits.svg"]
+
+
+@pytest.mark.parametrize("gait, links", [("kneed_walker.json", 3), ("acrobot.json", 2)])
+def test_ideal_study_of_the_shipped_small_robots(gait, links, capsys):
+    assert cli(["robustness", "--ideal", "--samples", "2", "--gait", str(ROOT / "assets" / "gaits" / gait)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("2 robots, size +-10 %") and "seed 0: " in out and "seed 1: " in out
+    from semiquad.engine.robustness import draw_samples
+
+    s = draw_samples(1, size=0.1, links=links)[0]
+    assert len(s.m) == len(s.l) == links
+    assert draw_samples(1, size=0.1)[0].m == draw_samples(1, size=0.1, links=5)[0].m  # the 5-link study unchanged
+
+
+def test_mujoco_study_says_it_takes_no_gait(capsys):
+    _cli_refuses(["robustness", "--samples", "1", "--gait", str(ROOT / "assets" / "gaits" / "acrobot.json")], capsys,
+                 r"--gait and --robot choose the design of --ideal only")

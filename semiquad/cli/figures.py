@@ -7,6 +7,7 @@ size (``robustness.png``/``.svg``, from ``semiquad robustness --json`` reports, 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from semiquad.figures.robustness_figure import FigureError, check_reports, load_report, robustness_figure
@@ -32,8 +33,11 @@ def register_cli(sub: argparse._SubParsersAction) -> None:
         reports = [load_report(f) for f in args.robustness or ()]
         if reports:
             check_reports(reports)
-        for path in render_figures(args.outdir, args.gait, args.robot):
+        notes: list[str] = []
+        for path in render_figures(args.outdir, args.gait, args.robot, notes=notes):
             print(path)
+        for note in notes:
+            print(f"semiquad figures: note: {note}", file=sys.stderr)
         if reports:
             for suffix in ("png", "svg"):
                 print(robustness_figure(reports, Path(args.outdir) / f"robustness.{suffix}"))

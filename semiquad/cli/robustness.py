@@ -49,6 +49,11 @@ def _cmd(args) -> int:
 
     if args.ideal:
         return _ideal(args)
+    if args.gait or args.robot:
+        from semiquad.errors import SemiQuadError
+
+        raise SemiQuadError("--gait and --robot choose the design of --ideal only: the MuJoCo study walks the "
+                            "shipped SemiQuad's walk (semiquad walk)")
     args.landing_depth, args.landing_aim = landing(args)
     rep = robustness(
         args.samples, steps=args.steps, size=args.size, push=args.push, terrain=args.terrain, seed=args.seed,

@@ -64,7 +64,7 @@ def ideal_tracking_study(
     robot = Robot.load() if robot is None else robot
     nominal = compute_gait(robot, thesis_balanced_gait()) if nominal is None else nominal
     rows = []
-    for i, s in enumerate(draw_samples(int(n), size=size, seed=seed)):
+    for i, s in enumerate(draw_samples(int(n), size=size, seed=seed, links=robot.n)):
         check_cancel(cancel)
         plant = Robot(perturbed_params(robot.params, s))
         res = ideal_tracking(plant, nominal, jump_tol=jump_tol, landing_tol=landing_tol)

@@ -83,8 +83,9 @@ def check_settings(n: int, *, size: float = 0.1, push: float = 0.0, terrain: flo
 
 
 def draw_samples(n: int, *, size: float = 0.1, push: float = 0.0, terrain: float = 0.0, seed: int = 0,
-                 step_time: float = 7.3) -> list[Sample]:
-    """The n perturbations of the study (module docstring); ``step_time``: the nominal first step [s].
+                 step_time: float = 7.3, links: int = 5) -> list[Sample]:
+    """The n perturbations of the study (module docstring); ``step_time``: the nominal first step [s];
+    ``links``: the robot's (its factors per link; the 5-link draws are the study's as published).
 
     Raises:
         EngineError: a setting outside its bounds (:func:`check_settings`).
@@ -93,7 +94,7 @@ def draw_samples(n: int, *, size: float = 0.1, push: float = 0.0, terrain: float
     out = []
     for i in range(n):
         rng = np.random.default_rng(seed + i)
-        f = lambda s, rng=rng: tuple(float(v) for v in 1.0 + rng.uniform(-s, s, 5))  # noqa: E731
+        f = lambda s, rng=rng: tuple(float(v) for v in 1.0 + rng.uniform(-s, s, links))  # noqa: E731
         m, Iy, com, l = f(size), f(size), f(size), f(size / 5)
         p = (float(rng.uniform(0.5, 0.9) * step_time), float(rng.uniform(-push, push))) if push > 0 else None
         out.append(Sample(seed + i, m, Iy, com, l, p, float(terrain)))

@@ -128,19 +128,33 @@ def figure_gait_portraits(result: GaitResult, outdir: Path, stem: str = "figure9
 
 
 def render_figures(outdir: str | Path, gait_path: str | Path | None = None,
-                   robot_path: str | Path | None = None) -> list[Path]:
-    """Render Figures 7, 8, 9 (and 13-15 when the controller is available) into ``outdir``."""
+                   robot_path: str | Path | None = None, notes: list[str] | None = None) -> list[Path]:
+    """Render Figures 7, 8, 9 (and 13-15 when the controller is available) into ``outdir``.
+
+    Figures 7 and 8 show the gait's first and second segments (Figure 8 is left out for a gait of
+    one segment); Figures 13-15 are the thesis's controller on its C1, for 5-link robots only. What
+    is left out is said in ``notes`` (appended to, when given)."""
+    notes = [] if notes is None else notes
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     doc, robot = load_gait_and_robot(gait_path, robot_path)
     result = compute_gait(robot, doc.gait)
     paths = figure_set(result, 0, out, "figure7_C1")
-    paths += figure_set(result, 1, out, "figure8_C2")
+    if len(result.segments) > 1:
+        paths += figure_set(result, 1, out, "figure8_C2")
+    else:
+        notes.append("Figure 8 left out: the gait has one segment (Figure 8 shows the second)")
     paths += figure_gait_portraits(result, out)
     try:
         from semiquad.figures.control_figures import render_control_figures
     except ImportError:
         log.info("semiquad.figures.control_figures not available: skipping Figures 13-15")
     else:
-        paths += render_control_figures(out, robot=robot)
+        if robot.n == 5:
+            paths += render_control_figures(out, robot=robot)
+        else:
+            notes.append(f"Figures 13-15 left out: they are the thesis's controller on its C1, for a 5-link robot, "
+                         f"and this robot has {robot.n} links")
+    for note in notes:
+        log.info(note)
     return paths

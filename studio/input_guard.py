@@ -8,7 +8,8 @@ anything but a string for a dropdown, anything but true/false for a checkbox) is
 reported through ``on_refused``; everything else goes on to viser (and the studio's callbacks then
 check ranges, :func:`studio.panels.slider_to_design`).
 
-Only the control's value may be updated from a page (viser's own page sends nothing else): an
+Only the value of an input control may be updated from a page (viser's own page sends nothing else;
+a progress bar is not an input): an
 update of any other property (``update_cb``, ``removed``, ``props``...) would otherwise be set on
 the handle unchecked and silently stop the control from editing. A number must also lie within
 its control's ``min``/``max`` and, for an integer control (the Optimise seed), within +-2^53: viser
@@ -93,7 +94,9 @@ def guard_gui_updates(server: viser.ViserServer, on_refused: Callable[[str], Non
         if handle is not None:
             state = handle._impl
             props = state.props
-            if set(message.updates) != {"value"}:
+            if isinstance(props, _messages.GuiProgressBarProps):  # shown, never edited, by the page
+                why = "expected no update of a progress bar from the page, found one"
+            elif set(message.updates) != {"value"}:
                 why = f"expected an update of the value only, found {sorted(map(str, message.updates))}"
             else:
                 options = getattr(props, "options", None)

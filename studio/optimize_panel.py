@@ -37,13 +37,14 @@ class OptimizePanel:
             self.kind = gui.add_dropdown("step kind", STEP_KINDS, initial_value="leap")
             self.second = gui.add_dropdown("second set", SECOND_SETS, initial_value="linear")
             with gui.add_folder("criteria weights (0 = off)"):
-                self.weights = {c: gui.add_number(c, 1.0 if c == "max_speed_sum" else 0.0, min=0.0, step=0.1)
+                self.weights = {c: gui.add_number(c, 1.0 if c == "max_speed_sum" else 0.0, min=0.0, max=1000.0,
+                                                  step=0.1)
                                 for c in CRITERIA}
             self.step_length = gui.add_number("step length [m] (target; the cubic's end)", 0.0765, min=0.01,
                                               max=0.3, step=0.0005)
             self.maxiter = gui.add_slider("generations", min=1, max=200, step=1, initial_value=20)
             self.popsize = gui.add_slider("population (x parameters)", min=2, max=30, step=1, initial_value=8)
-            self.seed = gui.add_number("seed", 0, min=0, step=1)
+            self.seed = gui.add_number("seed", 0, min=0, max=2**32 - 1, step=1)
             self.start = gui.add_button("Optimise", icon=viser.Icon.PLAYER_PLAY)
             self.stop = gui.add_button("Stop (keep the best)", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)

@@ -22,6 +22,7 @@ import viser
 from semiquad.errors import SemiQuadError
 from semiquad.parallel import pool_context
 from semiquad.synthesis import sweep
+from semiquad.vhc.gaitfile import MAX_ANGLE
 from studio import heatmap
 from studio.background import BackgroundTask
 from studio.design import Design, DesignError
@@ -76,11 +77,11 @@ class SweepPanel:
             gui.add_markdown("Sweep two parameters of a linear set (eq. 36) around the current design.")
             self.set = gui.add_dropdown("set", sets, initial_value=sets[0])
             self.x = gui.add_dropdown("x parameter", names, initial_value=names[0])
-            self.x_lo = gui.add_number("x from [rad]", 0.0, step=0.001)
-            self.x_hi = gui.add_number("x to [rad]", 0.0, step=0.001)
+            self.x_lo = gui.add_number("x from [rad]", 0.0, min=-MAX_ANGLE, max=MAX_ANGLE, step=0.001)
+            self.x_hi = gui.add_number("x to [rad]", 0.0, min=-MAX_ANGLE, max=MAX_ANGLE, step=0.001)
             self.y = gui.add_dropdown("y parameter", names, initial_value=names[1])
-            self.y_lo = gui.add_number("y from [rad]", 0.0, step=0.001)
-            self.y_hi = gui.add_number("y to [rad]", 0.0, step=0.001)
+            self.y_lo = gui.add_number("y from [rad]", 0.0, min=-MAX_ANGLE, max=MAX_ANGLE, step=0.001)
+            self.y_hi = gui.add_number("y to [rad]", 0.0, min=-MAX_ANGLE, max=MAX_ANGLE, step=0.001)
             self.points = gui.add_slider("points per axis", min=2, max=MAX_POINTS, step=1, initial_value=7)
             self.start = gui.add_button("Run sweep", icon=viser.Icon.PLAYER_PLAY)
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)

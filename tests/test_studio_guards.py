@@ -196,7 +196,7 @@ def test_a_huge_seed_is_refused_before_viser_casts_it(studio):
     assert seed.value == before and isinstance(seed.value, int)
     assert "edit refused: seed: expected a whole number within +-2^53, found 1e+308" in studio.status[0]
     _send_updates(studio, seed._impl.uuid, {"value": -3})  # the box's min is 0
-    assert seed.value == before and "expected a number in [0, inf], found -3" in studio.status[0]
+    assert seed.value == before and "expected a number in [0, 4294967295], found -3" in studio.status[0]
     _send_updates(studio, seed._impl.uuid, {"value": 7})
     assert seed.value == 7
 

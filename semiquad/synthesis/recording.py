@@ -235,7 +235,7 @@ def parse_csv(text: str, *, source: str = "<csv>") -> Recording:
             raise RecordingError(f"{source}: line {lineno}: expected one sample per line, found a "
                                  f"{'carriage return' if chr(13) in line else 'NUL byte'} inside it")
         try:
-            cells = next(csv.reader([line]))
+            cells = next(csv.reader([line], strict=True))
         except csv.Error as e:
             raise RecordingError(f"{source}: line {lineno}: not valid CSV ({e})") from None
         if header is None:

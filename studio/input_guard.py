@@ -5,7 +5,8 @@ its own message handler; a value that does not cast raises there, in viser's eve
 user sees nothing. :func:`guard_gui_updates` puts a check in front of that handler: a value of the
 wrong kind for its control (a string, null or a list for a slider or number, a non-finite number,
 anything but a string for a dropdown, anything but true/false for a checkbox) is dropped and
-reported through ``on_refused``; everything else goes on to viser (and the studio's callbacks then
+reported through ``on_refused``, and the page's control is put back to its value; everything
+else goes on to viser (and the studio's callbacks then
 check ranges, :func:`studio.panels.slider_to_design`).
 
 Only the value of an input control may be updated from a page (viser's own page sends nothing else;
@@ -105,6 +106,8 @@ def guard_gui_updates(server: viser.ViserServer, on_refused: Callable[[str], Non
             if why is not None:
                 label = getattr(props, "hint", None) or getattr(props, "label", None) or "a control"
                 on_refused(f"edit refused: {label}: {why}")
+                # the page shows what it sent: put the control back to the value it still has
+                iface.queue_message(_messages.GuiUpdateMessage(message.uuid, {"value": state.value}))
                 return
         await original(client_id, message)
 

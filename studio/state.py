@@ -19,17 +19,21 @@ import json
 import logging
 import math
 import os
+import stat as stat_mod
 import threading
 import time
 from dataclasses import dataclass
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Any
 
 from semiquad import inputs
 from semiquad.atomic_write import atomic_write
 from semiquad.errors import SemiQuadError
+from semiquad.model.params import MAX_LINKS
 from semiquad.vhc.gait import STEP_KINDS
-from studio.design import Design, DesignError
+from semiquad.vhc.gaitfile import MAX_COEFFICIENT, MAX_ORDER, MAX_SEGMENTS, MAX_SETS
+from studio.design import Design
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +85,7 @@ def write_session(path: Path, design: Design, source: str, robot: tuple[str, str
     if robot is not None:
         doc["robot"] = {"path": robot[0], "sha256": robot[1]}
     text = json.dumps(doc, allow_nan=False)
-    atomic_write(path, text)
+    atomic_write(path, text, make_parents=True)
 
 
 def _number(v: Any, where: str, *, optional: bool = False) -> None:
@@ -105,9 +109,25 @@ def _object(v: Any, where: str, keys: tuple[str, ...]) -> dict:
 
 
 def _check_design_json(d: Any, where: str) -> None:
-    """Types of every field of :meth:`Design.to_json`'s output (Design.from_json casts silently)."""
+    """Types and shapes of every field of :meth:`Design.to_json`'s output (Design.from_json casts
+    silently): every set of one robot (phi0, phip of n - 1 angles; fixed sets' coefficients n rows
+    of one length, the gait file's order and magnitude bounds), counts within a gait file's."""
     d = _object(d, where, _DESIGN_KEYS)
-    for i, st in enumerate(_list(d.get("sets"), f"{where}.sets")):
+    sets, fixed, segments = (_list(d.get(k), f"{where}.{k}") for k in ("sets", "fixed_sets", "segments"))
+    if len(sets) + len(fixed) > MAX_SETS or len(segments) > MAX_SEGMENTS:
+        raise SessionError(f"{where}: expected at most {MAX_SETS} sets and {MAX_SEGMENTS} segments, found "
+                           f"{len(sets) + len(fixed)} and {len(segments)}")
+    n: int | None = None  # the robot's coordinates, from the first set
+
+    def same_n(k: int, w: str, what: str) -> None:
+        nonlocal n
+        if not 2 <= k <= MAX_LINKS:
+            raise SessionError(f"{w}: expected {what} for 2..{MAX_LINKS} coordinates, found {k}")
+        if n is not None and k != n:
+            raise SessionError(f"{w}: expected {what} for {n} coordinates (as the first set), found {k}")
+        n = k
+
+    for i, st in enumerate(sets):
         w = f"{where}.sets[{i}]"
         st = _object(st, w, ("name", "theta0", "phi0", "thetap", "phip"))
         if not isinstance(st.get("name"), str):
@@ -117,15 +137,25 @@ def _check_design_json(d: Any, where: str) -> None:
         for k in ("phi0", "phip"):
             for j, x in enumerate(_list(st.get(k), f"{w}.{k}")):
                 _number(x, f"{w}.{k}[{j}]")
-    for i, f in enumerate(_list(d.get("fixed_sets"), f"{where}.fixed_sets")):
+        if len(st["phip"]) != len(st["phi0"]):
+            raise SessionError(f"{w}.phip: expected {len(st['phi0'])} angles (as phi0), found {len(st['phip'])}")
+        same_n(len(st["phi0"]) + 1, f"{w}.phi0", "angles")
+    for i, f in enumerate(fixed):
         w = f"{where}.fixed_sets[{i}]"
         f = _object(f, w, ("name", "coefficients", "phase"))
         if not isinstance(f.get("name"), str) or f.get("phase") not in ("q1", "general"):
             raise SessionError(f"{w}: expected a string name and phase 'q1' or 'general', found {f!r}")
-        for r, row in enumerate(_list(f.get("coefficients"), f"{w}.coefficients")):
+        rows = _list(f.get("coefficients"), f"{w}.coefficients")
+        for r, row in enumerate(rows):
             for j, x in enumerate(_list(row, f"{w}.coefficients[{r}]")):
                 _number(x, f"{w}.coefficients[{r}][{j}]")
-    for i, sg in enumerate(_list(d.get("segments"), f"{where}.segments")):
+                if abs(x) > MAX_COEFFICIENT:
+                    raise SessionError(f"{w}.coefficients[{r}][{j}]: expected |c| <= {MAX_COEFFICIENT:g}, found {x!r}")
+            if not 1 <= len(row) <= MAX_ORDER + 1 or len(row) != len(rows[0]):
+                raise SessionError(f"{w}.coefficients[{r}]: expected {len(rows[0])} coefficients (as row 0, at "
+                                   f"most {MAX_ORDER + 1}), found {len(row)}")
+        same_n(len(rows), f"{w}.coefficients", "rows")
+    for i, sg in enumerate(segments):
         w = f"{where}.segments[{i}]"
         sg = _object(sg, w, ("set", "mirrored", "until", "theta_switch", "start_theta", "start_dtheta"))
         if not isinstance(sg.get("set"), str) or not isinstance(sg.get("mirrored", False), bool):
@@ -172,9 +202,10 @@ def parse_session(data: str | bytes, source: str, *, now: float | None = None) -
     _check_design_json(doc.get("design"), f"{source}: design")
     try:
         design = Design.from_json(doc["design"])
-        for key in design.keys():  # the same rules as a slider edit
+        for key in design.keys():  # the same rules and ranges as a slider edit
             design.with_value(key, design.value(key))
-    except DesignError as e:
+        design.to_gait()  # it builds: sets not degenerate, segments naming sets, switches in range
+    except SemiQuadError as e:
         raise SessionError(f"{source}: design: {e}") from None
     return Session(design, float(saved_at), str(doc.get("source", "")), rob.get("path", ""), rob.get("sha256", ""))
 
@@ -194,9 +225,43 @@ def quarantine(path: Path) -> Path | None:
     return None
 
 
+#: a temporary autosave file older than this [s] was left by a process killed mid-write
+STALE_TEMPORARY_AGE = 60.0
+
+
+def remove_stale_temporaries(path: Path, *, now: float | None = None) -> list[Path]:
+    """Delete the ``.<name>.*.tmp`` files :func:`semiquad.atomic_write.atomic_write` leaves beside
+    ``path`` when its process is killed mid-write (older than :data:`STALE_TEMPORARY_AGE`, regular
+    files only); the paths removed."""
+    now = time.time() if now is None else now
+    removed: list[Path] = []
+    try:
+        candidates = list(path.parent.glob(f".{glob_escape(path.name)}.*.tmp"))
+    except OSError:
+        return removed
+    for tmp in candidates:
+        try:
+            st = tmp.lstat()
+            if stat_mod.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_TEMPORARY_AGE:
+                tmp.unlink()
+                removed.append(tmp)
+        except OSError:
+            continue
+    return removed
+
+
 def load_session(path: Path) -> tuple[Session | None, str | None]:
     """The session at ``path`` and a warning: (session, None), (None, None) when there is no file,
-    or (None, warning) after a bad file was moved aside (:func:`quarantine`)."""
+    or (None, warning) after a bad file was moved aside (:func:`quarantine`). Temporary files a
+    killed studio left beside it are removed first (:func:`remove_stale_temporaries`); a path that
+    is not a regular file (a FIFO, a device) is never opened nor moved (:class:`SessionError`)."""
+    remove_stale_temporaries(path)
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is not None and not stat_mod.S_ISREG(st.st_mode):
+        raise SessionError(f"{path}: autosave: expected a regular file, found {inputs.file_kind(st.st_mode)}")
     try:
         raw = inputs.read_bytes(path, limit=inputs.MAX_SESSION_BYTES, what="autosave", error=SessionError)
         return parse_session(raw, str(path)), None

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
+from semiquad.atomic_write import atomic_write
 from semiquad.cli.args import float_in, int_in, seed_int
 from semiquad.cli.mujoco_options import add_controller_options, landing
 
@@ -240,7 +240,7 @@ def _cmd_walk(args) -> int:
                             log=lambda m: print(m, file=sys.stderr))
         _print_mujoco(rep)
         if args.json:
-            Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+            atomic_write(args.json, json.dumps(rep, indent=1))
             print(f"wrote {args.json}", file=sys.stderr)
         return 0 if rep["status"] == "ok" else 1
     rep = walk_report(
@@ -251,7 +251,7 @@ def _cmd_walk(args) -> int:
     )
     _print(rep)
     if args.json:
-        Path(args.json).write_text(json.dumps(rep, indent=1), encoding="utf-8")
+        atomic_write(args.json, json.dumps(rep, indent=1))
         print(f"wrote {args.json}", file=sys.stderr)
     return 0 if rep["status"] == "ok" else 1
 
@@ -270,8 +270,9 @@ def register_cli(sub) -> None:
     p.add_argument("--json", help="write the report as JSON to this file")
     p.add_argument("--engine", choices=["model", "mujoco"], default="model",
                    help="the plant: the project's 7-DOF model (default) or MuJoCo with contacts")
-    p.add_argument("--rate", type=float, default=1000.0, help="MuJoCo: control rate [Hz] (default 1000)")
-    p.add_argument("--noise", type=float, default=0.0,
+    p.add_argument("--rate", type=float_in(0.0, 100_000.0, lo_open=True), default=1000.0,
+                   help="MuJoCo: control rate [Hz] (default 1000)")
+    p.add_argument("--noise", type=float_in(0.0, 1.0), default=0.0,
                    help="MuJoCo: std of the measurement noise on X [rad, m] (default 0; dX gets 10x it per s)")
     p.add_argument("--delay", action="store_true", help="MuJoCo: one-sample measurement delay")
     p.add_argument("--lead-in", type=float_in(0.0, 4.5), default=None,

@@ -32,11 +32,11 @@ def _robot_value(key: str, value: str) -> str:
     return out
 
 
-def _links_array(key: str, index: int, value: str) -> str:
-    m = re.search(rf"(?ms)^{key} = \[\n(.*?)\]", ROBOT)
+def _links_array(key: str, index: int, value: str, text: str = ROBOT) -> str:
+    m = re.search(rf"(?ms)^{key} = \[\n(.*?)\]", text)
     rows = m.group(1).splitlines()
     rows[index] = f"    {value},"
-    return ROBOT[: m.start(1)] + "\n".join(rows) + "\n" + ROBOT[m.end(1):]
+    return text[: m.start(1)] + "\n".join(rows) + "\n" + text[m.end(1):]
 
 
 def robots() -> None:
@@ -55,6 +55,15 @@ def robots() -> None:
     l13 = ", ".join(["0.1"] * 13)
     _write("robots/links_13.toml", "[robot]\ng = 9.81\nN = 50.0\nN_exponent = 1\n[links]\n"
            f"l = [{l13}]\ns = [{l13}]\nm = [{l13}]\nIy = [{l13}]\n[motors]\nIa = [{', '.join(['0.0'] * 12)}]\n")
+    # integers no parser can hold as text (decimal beyond Python's 4300 digits) or as a float (hex)
+    _write("robots/integer_5000_digits.toml", _robot_value("N", "1" + "0" * 4999))
+    _write("robots/hex_integer_5000_digits.toml", _robot_value("N", "0x" + "f" * 5000))
+    # the last link with its COM on its joint (s measured from the knee), no inertia, no rotor:
+    # nothing turns with the last joint, the mass matrix is singular
+    _write("robots/singular_mass_matrix.toml",
+           _links_array("Ia", 3, "0.0", _links_array("Iy", 4, "0.0", _links_array("s", 4, "0.0"))))
+    # an ANSI escape in the name (`semiquad info` and the studio would print it to the terminal)
+    _write("robots/name_ansi_escape.toml", ROBOT.replace('name = "SemiQuad"', 'name = "Semi\\u001b[2J\\u001b[31mQuad"'))
 
 
 def _gait(edit) -> str:
@@ -86,6 +95,11 @@ def gaits() -> None:
            _gait(lambda g: g.update(sets=[dict(g["sets"][0], name=f"S{i}") for i in range(40)])))
     _write("gaits/theta0_1e200.json", _gait(lambda g: g["sets"][0].update(theta0=1e200)))
     _write("gaits/links_1.json", _gait(lambda g: g["robot"].update(links=1)))
+    _write("gaits/robot_file_nul.json", _gait(lambda g: g["robot"].update(file="../robots/semi\0quad.toml")))
+    # a lone surrogate: valid JSON, but no UTF-8 writer (matplotlib, print) can encode it
+    _write("gaits/name_lone_surrogate.json", json.dumps(GAIT).replace('"thesis balanced gait"', '"gait \\ud800"'))
+    _write("gaits/set_name_lone_surrogate.json", json.dumps(GAIT).replace('"C2"', '"C\\udc80"'))
+    _write("gaits/mu_integer_5000_digits.json", json.dumps(GAIT).replace('"mu": 0.6', '"mu": 1' + "0" * 4999))
 
 
 def _npz(**arrays) -> bytes:
@@ -111,6 +125,11 @@ def recordings() -> None:
     _write("recordings/constant_columns.csv",
            ",".join(cols) + "\n" + "\n".join(",".join(repr(v) for v in r) for r in rows) + "\n")
     _write("recordings/complex_cell.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,1+2j,0.5,2.2,0.6,0.6\n")
+    # numbers float() takes but a recording does not hold: underscores, a bare exponent past the float range
+    _write("recordings/underscore_cell.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,2_9,0.5,2.2,0.6,0.6\n")
+    _write("recordings/exponent_overflow.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,1e999,0.5,2.2,0.6,0.6\n")
+    # a carriage return inside an unquoted cell (csv refuses it in its own words)
+    _write("recordings/carriage_return.csv", head + "\n0.0,2.9,0.5,2.2,0.6,0.6\n0.1,2.9\r1,0.5,2.2,0.6,0.6\n")
 
 
 def sessions() -> None:
@@ -142,6 +161,23 @@ def sessions() -> None:
     _write("sessions/mu_negative.json", json.dumps(s))
     _write("sessions/deep_nesting.json", "[" * 50000 + "]" * 50000)
     _write("sessions/non_utf8.json", b'{"schema": "\xff"}')
+    s = session()
+    s["design"]["name"] = "gait \x1b[31m"
+    _write("sessions/name_ansi_escape.json", json.dumps(s))
+    # a restore takes the same ranges and shapes as a slider edit
+    s = session()
+    s["design"]["sets"][0]["phip"] = s["design"]["sets"][0]["phip"][:2]
+    _write("sessions/phip_shorter_than_phi0.json", json.dumps(s))
+    s = session()
+    s["design"]["fixed_sets"] = [{"name": "P1", "phase": "q1", "coefficients": [[1.0, 0.0]] * 4 + [[0.5]]}]
+    _write("sessions/fixed_set_ragged.json", json.dumps(s))
+    for key, value in (("Q", 1e300), ("perturbation", -1e300), ("mu", 1e300)):
+        s = session()
+        s["design"][key] = value
+        _write(f"sessions/{key.lower()}_{value:g}.json".replace("+", ""), json.dumps(s))
+    s = session()
+    s["design"]["sets"][0]["theta0"] = 1e300
+    _write("sessions/theta0_1e300.json", json.dumps(s))
 
 
 if __name__ == "__main__":

@@ -13,12 +13,13 @@ import stat
 import tempfile
 from pathlib import Path
 
-from semiquad.errors import SemiQuadError
+from semiquad.errors import InputError
 from semiquad.inputs import file_kind
 
 
-class OutputError(SemiQuadError, ValueError):
-    """An output path that must not be written (not a regular file, no such folder)."""
+#: An output path that must not be written (not a regular file, no such folder). (the InputError
+#: stage's class itself: the path is the user's input)
+OutputError = InputError
 
 
 def check_output(path: str | Path, *, make_parents: bool = False) -> Path:

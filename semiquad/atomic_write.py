@@ -16,7 +16,6 @@ from pathlib import Path
 from semiquad.errors import InputError
 from semiquad.inputs import file_kind
 
-
 #: An output path that must not be written (not a regular file, no such folder). (the InputError
 #: stage's class itself: the path is the user's input)
 OutputError = InputError

@@ -93,6 +93,7 @@ def test_status_values(plan, semiquad_robot, monkeypatch):
         walk_mujoco(plan, 1, rate=3000.0)
 
 
+@pytest.mark.slow
 def test_the_shipped_design_walks_20_steps_in_mujoco(plan):
     """Nominal robot at 1 kHz without noise: 20 steps 'ok', every designed segment of every step run
     (switched at the plant's measured turning point: each lasts between half and twice its designed
@@ -196,6 +197,7 @@ def test_a_tiny_mismatch_gives_a_nearby_walk(plan, semiquad_robot):
     assert 1.6 < dev[1] / dev[0] < 2.4
 
 
+@pytest.mark.slow
 def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(plan):
     """Sensor noise 1e-4 rad (1e-3 rad/s) and a one-sample delay, the shipped defaults (the controller
     reads the state estimate, :mod:`semiquad.estimation.state_estimator`): 20 steps 'ok'; the steady step
@@ -224,14 +226,16 @@ def test_with_noise_and_a_delay_the_lead_in_tracker_carries_the_double_supports(
     assert bare.status == "fell" and len(bare.touchdowns) == 1 and bare.steps == ()
 
 
+@pytest.mark.slow
 def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
     """The issue's number, with the shipped defaults for noisy sensors (what ``semiquad walk --engine
     mujoco --steps 20 --noise 1e-3 --delay`` runs: the state estimate, the 1 mm vertical landing aim
     of :func:`semiquad.engine.sensing.noisy_landing`, the lead-in that waits for the landed foot,
     the return gains, 8 mm double-support clearance): 20 steps 'ok', the steady step length (mean of
-    steps 3-20) within 1 mm of the gait's, every slide under the limit. Measured over seeds 0-23:
-    24 of 24 'ok', steady 0.33-1.02 mm (23 within 1 mm; seeds 0-11: 0.33-0.55 mm); the runs are
-    chaotic (docs/mujoco.md, "Sensor noise"), so this checks seed 0 only (0.52 mm)."""
+    steps 3-20) within 1 mm of the gait's, every designed segment run, every slide under the limit.
+    Measured on seeds 0-2 with the switch at the plant's turning point: 3 of 3 'ok', steady
+    0.17-0.22 mm; the runs are chaotic (docs/mujoco.md, "Sensor noise"), so this checks seed 0 only
+    (0.19 mm)."""
     from semiquad.engine.sensing import noisy_landing
 
     depth, direction = noisy_landing(1e-3, None, None, None)
@@ -242,6 +246,7 @@ def test_noise_1e3_with_a_delay_walks_20_steps_within_1_mm(plan):
     assert len(res.steps) == 20
     err = [s.step_length - s.nominal_step_length for s in res.steps]
     assert abs(np.mean(err[2:])) < 1e-3, err
+    assert all(min(a / b for a, b in zip(s.segment_times, s.nominal_segment_times)) > 0.5 for s in res.steps)
     assert max(s.stance_slip for s in res.steps) < 5e-3
     assert LEAD_IN_MOST >= max(s.lead_in for s in res.steps) > LEAD_IN + 0.05  # a landed foot was in the air
 

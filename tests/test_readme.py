@@ -29,6 +29,7 @@ def test_readme_is_a_guide_not_a_diary():
     assert not re.search(r"\bsession [0-9]|\bissue [0-9]|#[0-9]+\b", README, re.I)
 
 
+@pytest.mark.slow
 def test_tour_prints_what_the_readme_shows(tmp_path, capsys):
     script = tmp_path / "tour.py"
     script.write_text(_block("python"))

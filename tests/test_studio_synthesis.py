@@ -328,6 +328,7 @@ def test_clicking_a_scene_cell_loads_its_design(fresh):
     assert fresh.state.design == before
 
 
+@pytest.mark.slow
 def test_region_of_attraction_of_the_chosen_set(fresh):
     """The Control tab's table: the chosen set's transverse controller and PD, per coordinate and sign,
     computed in the background with progress; q1 fails and q5 passes at 1.5 rad (the thesis's 'with

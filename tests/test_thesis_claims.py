@@ -87,6 +87,7 @@ def test_large_region_of_attraction_except_for_the_first_link(shipped):
     assert ok[2:].all(), dict(zip(offsets[2:], dist[2:]))
 
 
+@pytest.mark.slow
 def test_the_first_link_exception_holds_on_c2_too(semiquad_robot):
     """docs/control.md's C2 table: no q1 offset of 0.19 rad of either sign converges on C2 either, while
     dq4 and dq5 converge at 1.5 rad/s of either sign (shipped controller of the gait's C2 segment)."""

@@ -77,6 +77,7 @@ nav:
   - Guides:
       - The studio: studio.md
       - Control: control.md
+      - Comparing controllers: compare.md
       - Walking: walking.md
       - MuJoCo and robustness: mujoco.md
       - Robot parameters: identification.md

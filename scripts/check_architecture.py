@@ -22,7 +22,7 @@ LONG_MODULE = 500  # lines: a module this long says why it is one module (LONG_R
 LONG_REASON = "One module because"
 RANK = {"errors": 0, "progress": 0, "atomic_write": 0, "blas": 0, "inputs": 0, "parallel": 0,
         "model": 1, "vhc": 2, "control": 3, "walk": 4, "synthesis": 4, "estimation": 5, "engine": 6, "figures": 7,
-        "cli": 8, "status": 0}
+        "compare": 7, "cli": 8, "status": 0}
 
 
 def module_name(path: Path) -> str:

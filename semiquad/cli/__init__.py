@@ -51,9 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_export)
     # here, not at import: the subcommands import scipy, and `semiquad.cli.args` (used by the studio's
     # command, whose first page should not wait for scipy) imports this package first
-    from semiquad.cli import figures, identify, import_cmd, robustness, synthesis, walk
+    from semiquad.cli import compare, figures, identify, import_cmd, robustness, synthesis, walk
 
-    for module in (figures, identify, import_cmd, robustness, synthesis, walk):
+    for module in (compare, figures, identify, import_cmd, robustness, synthesis, walk):
         module.register_cli(sub)
     return ap
 

@@ -56,6 +56,7 @@ def test_unknown_controller_is_refused(c1):
         design("mpc", c1.robot, c1.constraints, 2.9)
 
 
+@pytest.mark.slow
 def test_compare_quick_writes_the_table_and_figures(tmp_path):
     out = tmp_path / "cmp"
     assert main(["compare", "--quick", str(out)]) == 0

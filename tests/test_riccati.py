@@ -168,3 +168,11 @@ def test_one_entry_point_runs_each_method_and_refuses_unknown_ones(c1_lin, c1_on
         solve_periodic_riccati(c1_lin, method="schur")  # type: ignore[arg-type]
     with pytest.raises(RiccatiError, match="takes no options"):
         solve_periodic_riccati(c1_lin, tol=1e-9)
+
+
+def test_sweeps_that_stall_at_round_off_say_so(c1_lin):
+    """Asked for a subspace gap below what double precision resolves, orthogonal iteration stops with a
+    message that names lost precision, not a multiplier on the unit circle."""
+    with pytest.raises(NoStabilizingSolutionError, match="stalled at round-off") as e:
+        solve_periodic_riccati(c1_lin, method="orthogonal", steps=100, tol=1e-30, max_periods=12)
+    assert "on or near the unit circle" not in str(e.value)

@@ -51,6 +51,9 @@ def periodic_spline(t: NDArray[np.float64], Y: NDArray[np.float64]) -> CubicSpli
     return CubicSpline(t, Y, axis=0, bc_type="periodic")
 
 
+#: a subspace gap that stops shrinking below this is round-off in the sweeps, not slow convergence
+STALLED_GAP = 1e-9
+
 _C6 = np.sqrt(15.0) / 10.0  # Gauss-Legendre nodes at 1/2 -+ sqrt(15)/10 and 1/2 of a step
 
 
@@ -152,9 +155,11 @@ def backward_sweeps(
         gap = subspace_gap(W_start, W)
         if gap < tol and period >= min_periods:
             return Ws, period, gap
+    why = (f"the gap stalled at round-off (below {STALLED_GAP:g}): lost precision, not a multiplier on the "
+           "unit circle; a larger tol accepts it" if gap < STALLED_GAP else "a multiplier is on or near the unit circle")
     raise NoStabilizingSolutionError(
         f"the backward sweeps did not repeat in {max_periods} periods (subspace gap {gap:.3g}, expected < {tol:g}): "
-        "a multiplier is on or near the unit circle",
+        f"{why}",
         np.array([], dtype=complex),
     )
 

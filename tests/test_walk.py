@@ -241,3 +241,26 @@ def test_ten_steps_from_a_perturbed_start_within_the_motor_limits(plan):
     assert res.status == "ok" and len(res.steps) == 10, res.status
     assert all(r.max_torque <= plan.tau_max.max() + 1e-9 for r in res.steps)
     assert all(abs(r.step_length - r.nominal_step_length) < 1e-4 for r in res.steps[2:])
+
+
+def test_an_asymmetric_robot_walks_on_the_own_model():
+    """A robot 0.2 % off SemiQuad (draw_samples(1, size=0.002, seed=3)) is not front-back symmetric: its
+    hind step runs on the renumbered chain ('reversed'), designed on it, and the walk takes it. Two
+    steps 'ok', every designed segment run, each step within 0.5 mm of its gait's length (measured:
+    -0.003 and -0.08 mm; the thesis sets, not refitted to this robot, set its foot down 1.1 and 2.8 mm
+    above the ground at their turning points)."""
+    from semiquad.engine.robustness import draw_samples, perturbed_params
+    from semiquad.model.robot import Robot
+    from semiquad.model.symmetry import is_front_back_symmetric
+    from semiquad.vhc.gait import compute_gait, thesis_balanced_gait
+
+    robot = Robot(perturbed_params(Robot.load().params, draw_samples(1, size=0.002, seed=3)[0]))
+    assert not is_front_back_symmetric(robot.params)
+    gait = compute_gait(robot, thesis_balanced_gait(), samples=101)
+    assert [s.model for s in gait.segments] == ["front", "front", "reversed", "reversed"]
+    res = simulate_walk(design_walk(robot, gait), 2, sample_dt=0.05)
+    assert res.status == "ok", res.summary
+    assert [r.stance for r in res.steps] == ["hind", "front"]
+    for r in res.steps:
+        assert abs(r.step_length - r.nominal_step_length) < 5e-4, r
+        assert all(0.5 * b < a < 2.0 * b for a, b in zip(r.segment_times, r.nominal_segment_times)), r

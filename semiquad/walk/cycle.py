@@ -65,12 +65,12 @@ class GaitCycle:
 def gait_cycle(robot: Robot, gait: GaitResult, *, f_min: float = 0.6) -> GaitCycle:
     """The cycle of a computed gait: orbits and linearizations per segment, steps, stances, goals.
 
-    Raises:
-        WalkError: a segment uses the 'reversed' model (the walk needs a front-back symmetric robot).
+    Any robot of SemiQuad's kind: on a robot that is not front-back symmetric the hind step's segments
+    run on the chain renumbered from the front foot (``SegmentResult.model`` 'reversed',
+    :func:`semiquad.model.symmetry.hind_step_robot`), so each segment's orbit and controller are
+    designed on the model that step stands on, not mirrored from the front step's; the walk's stance
+    coordinates for the front foot are that renumbered chain's (:mod:`semiquad.walk.stance`).
     """
-    for s in gait.segments:
-        if s.model == "reversed":
-            raise WalkError("the walk needs a front-back symmetric robot (model 'mirror'), found 'reversed'")
     orbits = tuple(periodic_orbit(s.robot, s.constraints, float(s.swing.theta[0])) for s in gait.segments)
     lins = tuple(transverse_linearization(o) for o in orbits)
     steps, stances, goals = [], [], []

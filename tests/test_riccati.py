@@ -176,3 +176,20 @@ def test_sweeps_that_stall_at_round_off_say_so(c1_lin):
     with pytest.raises(NoStabilizingSolutionError, match="stalled at round-off") as e:
         solve_periodic_riccati(c1_lin, method="orthogonal", steps=100, tol=1e-30, max_periods=12)
     assert "on or near the unit circle" not in str(e.value)
+
+
+def test_the_default_one_shot_picks_its_steps_for_the_requested_accuracy(c1_lin):
+    """steps=None: the one-shot method doubles its grid from 100 steps until its own error estimate
+    (sixth-order Magnus: max |P_N - P_N/2| / 63, relative) is at most 1e-10; checked against a
+    1600-step solution at every common grid time over the whole period, and refused where no grid up
+    to max_steps can meet the accuracy asked."""
+    auto = solve_periodic_riccati(c1_lin)
+    assert auto.method == "one-shot" and auto.error_estimate is not None and auto.error_estimate <= 1e-10
+    ref = solve_one_shot(c1_lin, steps=1600)
+    k = 1600 // (len(auto.t) - 1)
+    np.testing.assert_allclose(auto.t, ref.t[::k], rtol=0, atol=1e-12)
+    err = np.max(np.abs(auto.P - ref.P[::k])) / np.abs(ref.P).max()
+    assert err < 2e-10, err  # the accuracy asked, and the reference's own ~1.5e-11
+    assert solve_one_shot(c1_lin, steps=100).error_estimate is None  # a grid given: no estimate
+    with pytest.raises(RiccatiError, match="no grid of at most 200 steps meets rtol = 1e-16"):
+        solve_one_shot(c1_lin, rtol=1e-16, max_steps=200)

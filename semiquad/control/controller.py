@@ -117,14 +117,16 @@ def design_controller(
     *,
     Q: npt.ArrayLike | None = None,
     R: npt.ArrayLike | None = None,
-    steps: int = 400,
+    steps: int | None = None,
     schedule: Schedule = "projection",
     samples: int = 800,
 ) -> TransverseController:
     """Orbit from rest at ``theta0``, its transverse linearization, the periodic Riccati gain (one-shot,
     or backward orthogonal iteration where the monodromy is too ill-conditioned for it).
 
-    Q, R default to :func:`semiquad.control.riccati.transverse_weights` (n).
+    Q, R default to :func:`semiquad.control.riccati.transverse_weights` (n); ``steps`` None lets the
+    one-shot method choose the grid for an accuracy of 1e-10 relative over the period
+    (:data:`semiquad.control.riccati.DEFAULT_RTOL`).
     """
     orbit = periodic_orbit(robot, cs, theta0)
     lin = transverse_linearization(orbit, samples=samples)

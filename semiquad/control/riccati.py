@@ -64,6 +64,10 @@ from semiquad.errors import ControlError, NoStabilizingSolutionError
 RiccatiError = ControlError
 
 Method = Literal["auto", "one_shot", "orthogonal", "backward"]
+#: the accuracy the one-shot method's steps are chosen for by default, relative to max |P| over the period
+DEFAULT_RTOL = 1e-10
+AUTO_FIRST_STEPS = 100  # the first grid the accuracy-driven one-shot tries (its estimate compares 50)
+FIXED_STEPS = 400  # orthogonal iteration's and backward integration's grid when none is given
 METHODS: tuple[str, ...] = ("auto", "one_shot", "orthogonal", "backward")
 
 @dataclass(frozen=True, eq=False)
@@ -84,6 +88,8 @@ class PeriodicRiccatiSolution:
         periods: backward periods swept (orthogonal iteration, one-shot refinement) or integrated (backward).
         fallback: None when ``method`` is the method asked for; otherwise why that method was refused
             (e.g. the one-shot's message) and the result comes from ``method`` instead.
+        error_estimate: the estimated error of P over the period relative to max |P|, where the steps
+            were chosen from a requested accuracy (:func:`solve_one_shot` with ``steps=None``), else None.
     """
 
     method: str
@@ -100,6 +106,7 @@ class PeriodicRiccatiSolution:
     periods: int = 1
     gain_spline: CubicSpline | None = field(default=None, repr=False)
     fallback: str | None = None
+    error_estimate: float | None = None
 
     @property
     def period(self) -> float:
@@ -286,39 +293,13 @@ def _step_maps(system: PeriodicSystem, Q, R, steps: int):
     return t, E, symplectic_inverse(E)
 
 
-@single_threaded_blas()
-def solve_one_shot(
-    system: PeriodicSystem,
-    Q: npt.ArrayLike | None = None,
-    R: npt.ArrayLike | None = None,
-    *,
-    steps: int = 400,
-    circle_tol: float = 1e-6,
-    max_condition: float = 1e10,
-    tol: float = 1e-13,
-    max_periods: int = 20,
-) -> PeriodicRiccatiSolution:
-    """The stabilising T-periodic solution of eq. (64) by the one-shot generator method (section 5.2).
-
-    Args:
-        system: the periodic system (e.g. :class:`semiquad.control.transverse.TransverseLinearization`).
-        Q, R: weights (m, m) >= 0 and (p, p) > 0; ``None``: :func:`transverse_weights`.
-        steps: Magnus steps per period (uniform); the grid of the result has steps + 1 points.
-        circle_tol: multipliers with | |mu| - 1 | below this count as on the unit circle.
-        max_condition: largest acceptable condition number of X(t) in P = Y X^-1.
-        tol, max_periods: the backward sweeps from the Schur basis stop when the subspace at t = 0
-            repeats to ``tol`` (usually after 1-3 sweeps; the count is the result's ``periods``).
-
-    Raises:
-        NoStabilizingSolutionError: the monodromy's multipliers spread so far that the stable ones are
-            lost to round-off (the message says so: lost precision), or it does not have exactly m
-            multipliers strictly inside the unit circle (an uncontrollable mode on the circle), or its
-            Schur form cannot separate them
-            (too ill-conditioned: use :func:`solve_orthogonal`), or X(t) is singular (an uncontrollable
-            unstable mode, or Q too small to see it), with the multipliers in the message.
-    """
-    Q, R, m, p = check_weights(system, Q, R)
-    tic = time.perf_counter()
+def _one_shot_P(
+    system: PeriodicSystem, Q: NDArray[np.float64], R: NDArray[np.float64], steps: int, circle_tol: float,
+    max_condition: float, tol: float, max_periods: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.complex128], int]:
+    """The one-shot method's (t, P(t), Hamiltonian multipliers, backward sweeps) on ``steps`` steps,
+    without the closed-loop diagnostics (:func:`solve_one_shot`)."""
+    m = Q.shape[0]
     t, E, Einv = _step_maps(system, Q, R, steps)
     Psi = product(E)
     if not np.all(np.isfinite(Psi)):  # the Hamiltonian flow over one period overflowed double precision
@@ -356,8 +337,68 @@ def solve_one_shot(
             mu,
         )
     Ws, periods, _ = backward_sweeps(Einv, Z[:, :m], tol=tol, max_periods=max_periods)
-    P = riccati_from_subspaces(t, Ws, mu, max_condition)
-    return finish_solution(system, "one-shot", t, P, Q, R, tic, mu.astype(complex), periods, steps)
+    return t, riccati_from_subspaces(t, Ws, mu, max_condition), mu, periods
+
+
+
+
+@single_threaded_blas()
+def solve_one_shot(
+    system: PeriodicSystem,
+    Q: npt.ArrayLike | None = None,
+    R: npt.ArrayLike | None = None,
+    *,
+    steps: int | None = None,
+    rtol: float = DEFAULT_RTOL,
+    max_steps: int = 3200,
+    circle_tol: float = 1e-6,
+    max_condition: float = 1e10,
+    tol: float = 1e-13,
+    max_periods: int = 20,
+) -> PeriodicRiccatiSolution:
+    """The stabilising T-periodic solution of eq. (64) by the one-shot generator method (section 5.2).
+
+    Args:
+        system: the periodic system (e.g. :class:`semiquad.control.transverse.TransverseLinearization`).
+        Q, R: weights (m, m) >= 0 and (p, p) > 0; ``None``: :func:`transverse_weights`.
+        steps: Magnus steps per period (uniform); the grid of the result has steps + 1 points. None
+            (default): chosen from ``rtol``: the solve on N steps (N = 100, 200, ... up to
+            ``max_steps``) is accepted when its error estimate, max |P_N - P_N/2| / max |P_N| / (2^6 - 1)
+            on the common grid times (the Magnus integrator is of sixth order), is at most ``rtol``;
+            the result's ``error_estimate`` holds it.
+        rtol: the requested accuracy of P(t) over the period, relative to max |P| (``steps=None``).
+        circle_tol: multipliers with | |mu| - 1 | below this count as on the unit circle.
+        max_condition: largest acceptable condition number of X(t) in P = Y X^-1.
+        tol, max_periods: the backward sweeps from the Schur basis stop when the subspace at t = 0
+            repeats to ``tol`` (usually after 1-3 sweeps; the count is the result's ``periods``).
+
+    Raises:
+        NoStabilizingSolutionError: the monodromy's multipliers spread so far that the stable ones are
+            lost to round-off (the message says so: lost precision), or it does not have exactly m
+            multipliers strictly inside the unit circle (an uncontrollable mode on the circle), or its
+            Schur form cannot separate them
+            (too ill-conditioned: use :func:`solve_orthogonal`), or X(t) is singular (an uncontrollable
+            unstable mode, or Q too small to see it), with the multipliers in the message.
+        RiccatiError: ``steps=None`` and no N up to ``max_steps`` meets ``rtol``.
+    """
+    Q, R, m, p = check_weights(system, Q, R)
+    tic = time.perf_counter()
+    opts = (circle_tol, max_condition, tol, max_periods)
+    if steps is not None:
+        t, P, mu, periods = _one_shot_P(system, Q, R, steps, *opts)
+        return finish_solution(system, "one-shot", t, P, Q, R, tic, mu.astype(complex), periods, steps)
+    N = AUTO_FIRST_STEPS
+    coarse = _one_shot_P(system, Q, R, N // 2, *opts)[1]
+    while True:
+        t, P, mu, periods = _one_shot_P(system, Q, R, N, *opts)
+        estimate = float(np.max(np.abs(P[::2] - coarse)) / np.abs(P).max() / (2**6 - 1))
+        if estimate <= rtol:
+            sol = finish_solution(system, "one-shot", t, P, Q, R, tic, mu.astype(complex), periods, N)
+            return replace(sol, error_estimate=estimate)
+        if 2 * N > max_steps:
+            raise RiccatiError(f"steps: no grid of at most {max_steps} steps meets rtol = {rtol:g} (the error "
+                               f"estimate on {N} steps is {estimate:.3g}): give steps, or a larger max_steps")
+        N, coarse = 2 * N, P
 
 
 @single_threaded_blas()
@@ -446,7 +487,7 @@ def solve_periodic_riccati(
     R: npt.ArrayLike | None = None,
     *,
     method: Method = "auto",
-    steps: int = 400,
+    steps: int | None = None,
     **options: float,
 ) -> PeriodicRiccatiSolution:
     """The stabilising T-periodic solution of eq. (64) (module docstring).
@@ -456,7 +497,9 @@ def solve_periodic_riccati(
         Q, R: weights (m, m) >= 0 and (p, p) > 0; ``None``: :func:`transverse_weights`.
         method: 'auto' (the one-shot method, or orthogonal iteration where it refuses, with the
             one-shot's message in the result's ``fallback``), 'one_shot', 'orthogonal' or 'backward'.
-        steps: grid steps per period (uniform); the result's grid has steps + 1 points.
+        steps: grid steps per period (uniform); the result's grid has steps + 1 points. None
+            (default): the one-shot method chooses them for :data:`DEFAULT_RTOL` (its ``rtol`` option),
+            orthogonal iteration and backward integration take 400.
         options: the method's own settings (:func:`solve_one_shot`, :func:`solve_orthogonal`,
             :func:`solve_backward`).
 
@@ -467,10 +510,11 @@ def solve_periodic_riccati(
     """
     if method == "one_shot":
         return solve_one_shot(system, Q, R, steps=steps, **options)  # type: ignore[arg-type]
+    fixed = FIXED_STEPS if steps is None else steps
     if method == "orthogonal":
-        return solve_orthogonal(system, Q, R, steps=steps, **options)  # type: ignore[arg-type]
+        return solve_orthogonal(system, Q, R, steps=fixed, **options)  # type: ignore[arg-type]
     if method == "backward":
-        return solve_backward(system, Q, R, steps=steps, **options)  # type: ignore[arg-type]
+        return solve_backward(system, Q, R, steps=fixed, **options)  # type: ignore[arg-type]
     if method != "auto":
         raise RiccatiError(f"method: expected one of {METHODS}, found {method!r}")
     if options:
@@ -479,7 +523,7 @@ def solve_periodic_riccati(
         return solve_one_shot(system, Q, R, steps=steps)
     except NoStabilizingSolutionError as first:
         try:
-            sol = solve_orthogonal(system, Q, R, steps=steps)
+            sol = solve_orthogonal(system, Q, R, steps=fixed)
         except NoStabilizingSolutionError:
             raise first from None
         return replace(sol, fallback=f"one-shot refused: {first}")

@@ -114,8 +114,7 @@ class Studio(ResultPublishing):
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
         self.scene = RobotScene.build(self.server, robot.params.l)
-        self.server.initial_camera.position = (0.3, -1.0, 0.38)
-        self.server.initial_camera.look_at = (0.24, 0.0, 0.12)
+        self._frame_camera(design)
         self._build_gui(design)
         self._submit(design, self.state.revision)
         if previous is not None and previous.design != design:
@@ -390,6 +389,16 @@ class Studio(ResultPublishing):
         yes.on_click(lambda e: close(e, True))
         no.on_click(lambda e: close(e, False))
         self.gui_status.restore_folder = (folder, yes, no)
+
+    def _frame_camera(self, design: Design) -> None:
+        """The initial view framed from the robot's size: its joints at the gait's start."""
+        from studio.scene import camera_view
+        gait = design.to_gait()
+        seg = gait.segments[0]
+        start = float(seg.start_theta or 0.0)  # a gait's first segment has its start (Gait checks it)
+        position, look_at = camera_view(self.robot.joint_positions(gait.sets[seg.set].q(start)))
+        self.server.initial_camera.position = tuple(position)
+        self.server.initial_camera.look_at = tuple(look_at)
 
     def _robot_file_label(self) -> str | None:
         """The robot as a downloaded gait names it, from wherever it is saved: a shipped robot by its

@@ -85,6 +85,7 @@ class IdealPanel:
         # (tests may swap in a stand-in)
         self.report: dict[str, Any] | None = None
         self.stamp: Stamp | None = None  # the design the report on the tab was computed for
+        self.refusal: str | None = None  # why this robot cannot be checked (set by the Walk tab)
         gui.add_markdown("**Mismatched robots, constraints held exactly.** Does the gait itself survive model "
                          "error? Each step on robots whose masses, inertias and COMs differ by up to the spread "
                          "(lengths a fifth of it), with perfect tracking: where the plant's own reduced dynamics "
@@ -105,6 +106,9 @@ class IdealPanel:
         self.stop.on_click(lambda _e: self.task.cancel())
 
     def start_check(self) -> bool:
+        if self.refusal is not None:
+            self.info.content = f"check refused: {self.refusal}"
+            return False
         good = self.studio.good
         if good is None or self.studio.stale:
             self.info.content = "check refused: the current design has no computed gait"

@@ -22,6 +22,7 @@ from studio import chart_wire, plot_extras, plots
 from studio.design import Design, DesignError
 
 ANGLE_STEP = 1e-3  # [rad]
+JOINT_ROOM = 0.25  # [rad] a joint slider's least room on either side of its starting value
 EditCallback = Callable[[str, Any], None]
 
 
@@ -88,7 +89,11 @@ def slider_spec(key: str, value: float) -> tuple[str, float, float, float]:
         return f"{field_} [rad]", value - 0.3, value + 0.3, ANGLE_STEP
     j = int(idx) + 2
     label = f"{'phi0' if field_ == 'phi0' else 'phip'} q{j} [rad]"
-    return label, max(-math.pi, value - 1.0), min(math.pi, value + 1.0), ANGLE_STEP
+    # 1 rad either side, within +-pi (where a joint folds onto its link) unless that leaves the value
+    # less than JOINT_ROOM from an end (a starter's folded knee at pi: the slider starts movable both ways)
+    lo = min(max(-math.pi, value - 1.0), value - JOINT_ROOM)
+    hi = max(min(math.pi, value + 1.0), value + JOINT_ROOM)
+    return label, lo, hi, ANGLE_STEP
 
 
 def round_range(lo: float, hi: float, step: float) -> tuple[float, float]:

@@ -25,7 +25,7 @@ import viser
 from semiquad.errors import SemiQuadError
 from semiquad.model.robot import Robot
 from semiquad.progress import Cancelled
-from studio import chart_wire, controller, panels, plot_extras, plots
+from studio import chart_wire, controller, hints, panels, plot_extras, plots
 from studio.design import Design
 from studio.pipeline import FastResult, SegmentCache, compute_fast, compute_neighbours, neighbour_key
 from studio.state import StudioState
@@ -78,8 +78,13 @@ class ResultPublishing:
 
     def _run_fast(self, job: tuple[Design, int], token: Token) -> None:
         design, rev = job
+        hint = None
         try:
             fast = compute_fast(self.robot, design, rev, cache=self._segments)
+            failures = fast.gait.report.failures
+            if rev == 0 and failures:  # the design's first line: which slider helps (studio.hints)
+                hint = f"{hints.failure_line(failures[0])}; " + (
+                    hints.check_hint(self.robot, design, failures[0]) or "no slider alone helps")
         except SemiQuadError as e:
             if token.current():
                 self._publish_failure(str(e), rev)
@@ -90,9 +95,9 @@ class ResultPublishing:
                 self._publish_failure(f"the design's motion leaves the range of floating point ({e})", rev)
             return
         if token.current():
-            self._publish_fast(fast, token)
+            self._publish_fast(fast, token, hint)
 
-    def _publish_fast(self, fast: FastResult, token: Token) -> None:
+    def _publish_fast(self, fast: FastResult, token: Token, hint: str | None = None) -> None:
         with self._lock:
             if not token.current():
                 return
@@ -115,8 +120,10 @@ class ResultPublishing:
                 self._set_status(
                     (f"{notice}; " if notice else "")
                     + f"period {res.period:.3f} s, step {panels.signed(res.step_lengths[0] * 100, 1)} cm; "
-                    + (f"{n_bad} check(s) failed" if n_bad else "all checks pass")
-                    + f" ({1e3 * fast.elapsed:.0f} ms)", "ok" if not n_bad else "info")
+                    + (f"{n_bad} check(s) failed: {', '.join(c.name for c in res.report.failures)}"
+                       if n_bad else "all checks pass")
+                    + f" ({1e3 * fast.elapsed:.0f} ms)" + (f"\n{hint}" if hint else ""),
+                    "ok" if not n_bad else "info")
                 panels.assign(self.gui_status.progress, value=5.0, visible=True)
             self._offer_sets(fast)
             self.published = fast.revision

@@ -55,6 +55,26 @@ def to_world(p: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([p[..., 0], np.zeros(p.shape[:-1]), p[..., 1]], axis=-1)
 
 
+#: Where the initial camera looks from (world, from the robot's centre; normalised) and how far away
+#: it is per metre of the robot's largest extent: the robot stays whole in the gap between the two
+#: docked panels at 1280 x 800 (SemiQuad's 0.74 m: about 1 m, the view it always had).
+VIEW_DIRECTION = (0.06, -1.0, 0.26)
+VIEW_DISTANCE = 1.4
+MIN_EXTENT = 0.3  # [m] a smaller robot is framed as this size
+
+
+def camera_view(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Initial camera (position, look_at) in the world [m] framing sagittal points (k, 2) [m], e.g. the
+    robot's joints at the gait's start: it looks at their bounding box's centre from
+    :data:`VIEW_DIRECTION`, :data:`VIEW_DISTANCE` times the box's larger side away."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    extent = max(float(np.max(hi - lo)), MIN_EXTENT)
+    look = to_world(0.5 * (lo + hi))
+    d = np.asarray(VIEW_DIRECTION, dtype=float)
+    return look + VIEW_DISTANCE * extent * d / np.linalg.norm(d), look
+
+
 def _colored(mesh: trimesh.Trimesh, rgba: tuple[int, int, int, int]) -> trimesh.Trimesh:
     """A matte, non-metallic colour (lit by the default lights alone: no environment map)."""
     mat = trimesh.visual.material.PBRMaterial(baseColorFactor=list(rgba), metallicFactor=0.0, roughnessFactor=0.7)

@@ -1,4 +1,4 @@
-"""The Walk tab (issues 8, 15): walk the current gait on the full 7-DOF dynamics or in MuJoCo, play it, show each step.
+"""The Walk tab: walk the current gait on the full 7-DOF dynamics or in MuJoCo, play it, show each step.
 
 :func:`semiquad.walk.design_walk` (the hybrid controller of the whole cycle by default, or one per
 segment, ~2-4 s; kept for the design and controller it was made for) and
@@ -92,6 +92,18 @@ def controller_summary(plan: walk.WalkPlan) -> str:
             f"{max(sol.residuals):.1g}, {sol.sweeps} sweeps")
 
 
+def walkable(n: int) -> str | None:
+    """None when the Walk tab can walk a robot of ``n`` links, else why not: both engines walk
+    SemiQuad's floating model (:class:`semiquad.model.floating.FloatingModel`, 5 links) only, and the
+    robot check varies SemiQuad's five links."""
+    from semiquad.model.floating import FloatingModel
+
+    if n == FloatingModel.n:
+        return None
+    return (f"This tab walks and checks robots of {FloatingModel.n} links only (SemiQuad's 7-DOF floating "
+            f"model); this robot has {n}: Walk and Check robots are off.")
+
+
 class WalkPanel:
     """The Walk tab's handles and logic (see the module docstring)."""
 
@@ -113,6 +125,9 @@ class WalkPanel:
                              "supports) or in MuJoCo (compliant contacts, control from measurements; its "
                              "result gives the real-time factor). Play it in the Play tab "
                              "(Show: walk).")
+            self.walkable = walkable(studio.robot.n)
+            if self.walkable is not None:  # said before any click; the Walk button is off
+                gui.add_html(panels.status_html(self.walkable, "error", element_id="sq-walk-robots"))
             self.steps = gui.add_slider("steps", min=1, max=20, step=1, initial_value=4)
             self.perturbation = gui.add_slider("start perturbation of q2..q5 [rad] (lifting the foot)", min=0.0,
                                                max=0.05, step=0.001, initial_value=0.0)
@@ -146,10 +161,15 @@ class WalkPanel:
             self.ideal = IdealPanel(studio, gui)  # the same gait on mismatched robots, perfect tracking
         self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
                                    on_error=self._on_error)
+        self.start.disabled = self.ideal.start.disabled = self.walkable is not None
+        self.ideal.refusal = self.walkable
         self.start.on_click(on_click_run(self.start_walk))
         self.stop.on_click(lambda _e: self.task.cancel())
 
     def start_walk(self) -> bool:
+        if self.walkable is not None:
+            self.info.content = f"walk refused: {self.walkable}"
+            return False
         good = self.studio.good
         if good is None or self.studio.stale:
             self.info.content = "walk refused: the current design has no computed gait"

@@ -76,8 +76,11 @@ def _from_scratch(robot: Robot, robot_path: Path) -> GaitDocument:
     """A design from scratch for a robot without a gait: one linear set (eq. 36) from a standing pose
     and a small lean (:func:`semiquad.vhc.starter.starter_design`), said on the terminal."""
     start = starter_design(robot)
+    # the gait runs S1 from rest to its turning point: half of the closed rocking orbit (eq. 12 is
+    # conservative: the way back takes as long), the period the status line shows
     print(f"semiquad-studio: no gait given for {robot.params.name}: starting a design from scratch (set S1 "
-          f"from a standing pose leaning {start.lean:.3g} rad, rocking period {start.period:.3f} s"
+          f"from a standing pose leaning {start.lean:.3g} rad, run from rest to its turning point: gait period "
+          f"{start.period / 2:.3f} s, half of the rocking orbit's {start.period:.3f} s"
           + ("; the robot is front-back symmetric: the mirrored step can be added" if start.mirrored_step else "")
           + ")", file=sys.stderr)
     return GaitDocument(start.gait, str(robot_path.resolve()), _sha256(robot_path))
@@ -116,8 +119,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"semiquad-studio: warning: {robot_not_found(doc, found)}; using the shipped SemiQuad",
                       file=sys.stderr)
             robot_path = found if found is not None and found.is_file() else None
-        if robot_path is not None and Path(robot_path).is_file() and doc.robot_sha256 \
-                and _sha256(robot_path) != doc.robot_sha256:
+        scratch = args.gait is None and robot_path is not None and not _same_file(robot_path, DEFAULT_ROBOT)
+        if not scratch and robot_path is not None and Path(robot_path).is_file() and doc.robot_sha256 \
+                and _sha256(robot_path) != doc.robot_sha256:  # (a design from scratch has no gait file)
             print(f"semiquad-studio: warning: {robot_path} differs from the robot file the gait was tuned "
                   "for (SHA-256 mismatch)", file=sys.stderr)
         if robot_path is not None and not Path(robot_path).is_file():
@@ -126,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         robot_sha = _sha256(Path(robot_path) if robot_path is not None else DEFAULT_ROBOT)
         q_scale: float | None = None
         n = next(iter(doc.gait.sets.values())).n
-        if args.gait is None and robot_path is not None and not _same_file(robot_path, DEFAULT_ROBOT):
+        if scratch and robot_path is not None:
             doc = _from_scratch(robot, Path(robot_path))  # a robot of its own: no shipped gait fits it
             q_scale = STARTER_Q_SCALE
         elif n != robot.n:

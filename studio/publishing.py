@@ -119,7 +119,7 @@ class ResultPublishing:
                 notice, self._notice = self._notice, None
                 self._set_status(
                     (f"{notice}; " if notice else "")
-                    + f"period {res.period:.3f} s, step {panels.signed(res.step_lengths[0] * 100, 1)} cm; "
+                    + f"gait period {res.period:.3f} s, step {panels.signed(res.step_lengths[0] * 100, 1)} cm; "
                     + (f"{n_bad} check(s) failed: {', '.join(c.name for c in res.report.failures)}"
                        if n_bad else "all checks pass")
                     + f" ({1e3 * fast.elapsed:.0f} ms)" + (f"\n{hint}" if hint else ""),

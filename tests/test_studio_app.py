@@ -331,7 +331,7 @@ def test_upload_of_another_structure_rebuilds_the_sliders(fresh, shipped):
     # the load's line stays readable in front of the recomputed result's
     assert fresh.status[0].startswith("loaded C1 alone from c1.json; period ")
     fresh.edit("C1.phip.0", 0.32)
-    assert fresh.wait_idle(TIMEOUT) and fresh.status[0].startswith("period ")  # said once only
+    assert fresh.wait_idle(TIMEOUT) and fresh.status[0].startswith("gait period ")  # said once only
     keys = set(fresh.all_inputs())
     assert "C1.theta0" in keys and not any(k.startswith("C2.") for k in keys) and "seg0.until" not in keys
     assert fresh.good.design.name == "C1 alone" and not fresh.stale

@@ -83,3 +83,40 @@ def test_sets_and_the_mirrored_step_are_added_from_the_page(tmp_path):
         assert not res.ok and "not front-back symmetric" in res.message
     finally:
         s.close()
+
+
+@pytest.mark.parametrize("name", ["acrobot", "kneed_walker"])
+def test_the_terminal_and_the_status_line_agree_on_a_design_from_scratch(name, tmp_path):
+    """`semiquad-studio --robot ROBOT.toml --no-autosave`: no SHA-256 warning about a gait nobody gave,
+    and the period on the terminal is the status line's (the gait's), the rocking orbit's said as such."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    path = ASSETS / "robots" / f"{name}.toml"
+    env = {**os.environ, "SEMIQUAD_STUDIO_STATE": str(tmp_path)}
+    proc = subprocess.Popen([sys.executable, "-m", "studio", "--robot", str(path), "--no-autosave", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        lines = []
+        for line in proc.stdout:  # type: ignore[union-attr]
+            lines.append(line)
+            if line.startswith("SemiQuad Studio:"):
+                break
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=60)
+    assert any(line.startswith("SemiQuad Studio:") for line in lines), (lines, err)
+    assert "SHA-256" not in err and "differs from the robot file" not in err, err
+    said = re.search(r"gait period (\d+\.\d+) s, half of the rocking orbit's (\d+\.\d+) s", err)
+    assert said, err
+
+    robot = sq.Robot.load(path)
+    s = Studio(robot, _from_scratch(robot, path), robot_path=path, port=0, autosave=None, coalesce=0.0,
+               with_controller=False)
+    try:
+        assert s.wait_idle(TIMEOUT)
+        assert s.status[0].startswith(f"gait period {said.group(1)} s"), (s.status, said.group(0))
+    finally:
+        s.close()

@@ -263,6 +263,8 @@ class Studio(ResultPublishing):
         recording_tab = tabs.add_tab("Recording", viser.Icon.WAVE_SINE)
         walk_tab = tabs.add_tab("Walk", viser.Icon.WALK)
         self.structure = StructureButtons(self, self._tune_tab)  # outside the rebuilt slider folders
+        with self._tune_tab:  # the tab's refusals (a number out of range, not a number), above the sliders
+            self.tune_message = panels.MessageLine(gui, "sq-tune-message")
         self.gui_design = panels.build_design_controls(gui, self._tune_tab, design, self._on_edit)
         self.structure.update(design)
         with ctrl_tab:
@@ -305,10 +307,12 @@ class Studio(ResultPublishing):
             if handle is not None and hasattr(handle, "min"):
                 value = panels.slider_to_design(key, value, float(handle.min), float(handle.max))
             r = self.state.edit(key, value)
-        except DesignError as e:
-            self._set_status(f"edit refused: {e}", "error")
+        except DesignError as e:  # the Tune tab's message; the status line keeps the design's state
+            self.tune_message.show(f"edit refused: {e}", "error")
             self._sync_controls(self.state.design)
             return
+        if self.tune_message.content:
+            self.tune_message.show("", "info")  # an accepted edit: the last refusal no longer applies
         if r is not None:
             self._apply(r, sync=key.endswith(".until"))
 

@@ -36,6 +36,46 @@ if (!window.__sqPage) {
     var t = e.target;
     if (t && t.closest && t.closest('[role=slider]')) e.stopPropagation();
   });
+  // a number box of a slider: letters are dropped as typed and an empty box is never sent, so say so
+  // in the Tune tab's message line and show the slider's value again
+  var typed = new WeakMap();
+  function numberBox(t) {
+    return t && t.tagName === 'INPUT' && t.closest && t.closest('.mantine-NumberInput-root') ? t : null;
+  }
+  document.addEventListener('beforeinput', function (e) {
+    var t = numberBox(e.target);
+    if (t && e.data) typed.set(t, (typed.get(t) || '') + e.data);
+  }, true);
+  document.addEventListener('focusin', function (e) {
+    var t = numberBox(e.target);
+    if (t) typed.set(t, '');
+  }, true);
+  function checkBox(t) {
+    var text = typed.get(t) || '';
+    var ok = t.value.trim() !== '' && isFinite(Number(t.value));
+    if (ok || !text) return;
+    typed.set(t, '');
+    var row = t.closest('.mantine-Flex-root') || t.parentElement;
+    var slider = row && row.parentElement ? row.parentElement.querySelector('[role=slider]') : null;
+    var line = document.getElementById('sq-tune-message');
+    var now = slider ? slider.getAttribute('aria-valuenow') : null;
+    if (line) {
+      line.dataset.kind = 'error';
+      line.style.color = '#b00020';
+      line.textContent = 'edit refused: "' + text + '" is not a number' +
+        (now !== null ? '; the value stays ' + now : '');
+    }
+    if (now !== null) {
+      var set = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, 'value').set;
+      set.call(t, now);
+      t.dispatchEvent(new Event('input', {bubbles: true}));
+    }
+  }
+  document.addEventListener('focusout', function (e) { var t = numberBox(e.target); if (t) checkBox(t); }, true);
+  document.addEventListener('keydown', function (e) {
+    var t = numberBox(e.target);
+    if (t && e.key === 'Enter') checkBox(t);
+  }, true);
   var LIMIT = %(limit)d;
   document.addEventListener('change', function (e) {
     var t = e.target;
@@ -80,6 +120,7 @@ class PageHooks:
         self.max_upload = int(max_upload)
         self._on_refused = on_refused
         self._last: dict[Any, str] = {}  # client id -> its last upload's notification id
+        self._refusals: dict[Any, Any] = {}  # client id -> its last refusal's notification
         self._lock = threading.Lock()
         self._server = server
         gui = server.gui
@@ -117,7 +158,13 @@ class PageHooks:
             return
         if uid is not None:
             client._websock_connection.queue_message(_messages.RemoveNotificationMessage(uid))
-        client.add_notification(title, message, color="red", auto_close_seconds=10.0)
+        with self._lock:
+            previous = self._refusals.pop(client_id, None)
+        if previous is not None:  # the next refusal replaces the last one
+            previous.remove()
+        handle = client.add_notification(title, message, color="red", auto_close_seconds=30.0)
+        with self._lock:
+            self._refusals[client_id] = handle
 
 
 __all__ = ["PageHooks", "page_script"]

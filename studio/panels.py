@@ -179,8 +179,33 @@ def status_html(message: str, kind: str, *, element_id: str = "sq-status") -> st
     """The status line: kind 'ok' (green), 'busy' (grey), 'error' (red, results stale), 'info'."""
     color = {"ok": "#1b7f2a", "busy": "#666", "error": "#b00020", "info": "#1f4f99"}.get(kind, "#333")
     text = html.escape(message).replace("\n", "<br>")
+    # the right padding keeps the last word clear of the panel's overlaid scrollbar; long words wrap
     return (f'<div id="{element_id}" data-kind="{kind}" style="font-size:0.85em;color:{color};'
-            f'padding:2px 4px;white-space:normal">{text}</div>')
+            f'padding:2px 14px 2px 4px;white-space:normal;overflow-wrap:anywhere">{text}</div>')
+
+
+class MessageLine:
+    """A tab's message line: one message at a time, each replacing the last, in the status line's
+    colours (:func:`status_html`: errors red). ``content`` is the message's text; assigning it shows
+    an 'info' message."""
+
+    def __init__(self, gui: viser.GuiApi, element_id: str, text: str = ""):
+        self.element_id = element_id
+        self.kind = "info"
+        self._text = text
+        self.handle = gui.add_html(status_html(text, "info", element_id=element_id))
+
+    @property
+    def content(self) -> str:
+        return self._text
+
+    @content.setter
+    def content(self, text: str) -> None:
+        self.show(text, "info")
+
+    def show(self, text: str, kind: str) -> None:
+        self._text, self.kind = text, kind
+        chart_wire.set_plain(self.handle, "content", status_html(text, kind, element_id=self.element_id))
 
 
 def build_history(gui: viser.GuiApi) -> HistoryPanel:

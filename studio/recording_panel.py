@@ -38,6 +38,8 @@ def errors_markdown(rp: reparam.Reparameterization) -> str:
         out.append(f"\n**segment {k + 1}** (samples {s.start}-{s.stop - 1})"
                    + (f", reduced dynamics covered {100 * c.covered:.0f} %" if c is not None else "")
                    + (f" ({c.message})" if c is not None and c.message else ""))
+        out.append("\nThe fit's error against the recording per joint (q [rad], dq [rad/s], ddq [rad/s^2]) and "
+                   "the reduced dynamics' largest q error [rad]:")
         out.append("\n| joint | q rms | q max | dq rms | ddq rms | reduced q max |\n|---|---|---|---|---|---|")
         for j in range(len(e.q_rms)):
             red = f"{c.q_max[j]:.2e}" if c is not None else "-"
@@ -52,6 +54,7 @@ class RecordingPanel:
     def __init__(self, studio: PanelHost, tab: Any):
         self.studio = studio
         self.fit: reparam.Reparameterization | None = None
+        self._client: Any = None  # the page of the last upload (its refusal replaces its notification)
         gui = studio.server.gui
         with tab:
             gui.add_markdown("Upload a recorded motion (CSV or NPZ, at most 1 MB) to reparameterise it "
@@ -61,7 +64,7 @@ class RecordingPanel:
             self.upload = gui.add_upload_button("Upload recording (.csv, .npz)", icon=viser.Icon.UPLOAD,
                                                 mime_type=".csv,.npz")
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
-            self.info = gui.add_markdown("no recording yet")
+            self.info = panels.MessageLine(gui, "sq-recording-message", "no recording yet")
             pd = plots.empty_plot(("t [s]", "q recorded", "q reduced"))
             self.chart = panels.add_chart(gui, pd, title="recorded (solid) vs reduced dynamics (dashed)",
                                           axis_titles=("t [s]", "joint angle q [rad]"), aspect=1.4)
@@ -76,6 +79,7 @@ class RecordingPanel:
 
     def _on_upload(self, event: Any) -> None:
         f = self.upload.value
+        self._client = event.client
         ok, message = self.submit(f.name, f.content)
         if not ok:
             self.studio.refuse_upload(event.client, "Recording refused", message)
@@ -110,7 +114,7 @@ class RecordingPanel:
 
     def _refuse(self, reason: str) -> tuple[bool, str]:
         msg = f"recording refused: {reason}"
-        self.info.content = msg
+        self.info.show(msg, "error")
         return False, msg
 
     def _on_progress(self, fraction: float, message: str) -> None:
@@ -134,17 +138,19 @@ class RecordingPanel:
 
     def _on_error(self, message: str) -> None:
         self.progress.visible = False
-        self._refuse(message)
+        _, msg = self._refuse(message)
+        if self._client is not None:  # the page said "uploaded": one notification, the refusal
+            self.studio.refuse_upload(self._client, "Recording refused", msg)
 
     def load_fit(self) -> bool:
         """Load the fitted constraints as a gait (one undoable edit)."""
         if self.fit is None:
-            self.info.content = "recording: no fit to load"
+            self.info.show("recording: no fit to load", "error")
             return False
         doc = GaitDocument(self.fit.to_gait(), None, None)
         res = self.studio.load_document(doc, self.fit.recording.source, refused="fitted gait refused")
         if not res.ok:
-            self.info.content = res.message
+            self.info.show(res.message, "error")
         return res.ok
 
     def close(self) -> None:

@@ -36,6 +36,14 @@ from studio.tracks import WalkTrack, make_track, measured_track
 __all__ = ["WalkPanel", "WalkTrack"]
 
 
+def outcome(res: Any) -> str:
+    """'ok: <reason>', or '<status> in <where>: <reason>' (steps counted from 1, as in the table)."""
+    if res.status == "ok":
+        return f"ok: {res.reason}" if res.reason else "ok"
+    where = str(res.where) if res.where is not None else ""
+    return f"{res.status}{' in ' + where if where else ''}: {res.reason}"
+
+
 def steps_markdown(res: walk.WalkResult) -> str:
     """The per-step numbers as a markdown table."""
     head = ("| step | stance | single support [s] (nominal) | step length [cm] (nominal) | touchdown speed [mm/s] "
@@ -45,7 +53,8 @@ def steps_markdown(res: walk.WalkResult) -> str:
             f"| {100 * r['step_length']:.2f} ({100 * r['nominal_step_length']:.2f}) | {1e3 * r['touchdown_speed']:.1f} "
             f"| {1e3 * r['energy_loss']:.3f} | {1e3 * r['liftoff_error']:.2f} | {r['max_torque']:.1f} |"
             for r in res.table()]
-    return f"**{len(res.steps)} step(s)**, status: {res.summary}\n\n{head}\n" + "\n".join(rows)
+    return (f"**Each step walked** (from its lift-off to its touchdown; in brackets the gait's nominal): "
+            f"{len(res.steps)} step(s), {outcome(res)}\n\n{head}\n" + "\n".join(rows))
 
 
 def mujoco_steps_markdown(res: Any) -> str:
@@ -57,7 +66,8 @@ def mujoco_steps_markdown(res: Any) -> str:
             f"| {100 * r.step_length:.2f} ({100 * r.nominal_step_length:.2f}) | {1e3 * r.stance_slip:.2f} "
             f"| {r.max_friction_ratio:.2f} | {r.max_torque:.2f} | {1e3 * r.touchdown_speed:.1f} | {r.lead_in:.3f} "
             f"| {r.missed_landings}{' (reached down)' if r.reached else ''} |" for r in res.steps]
-    return (f"**{len(res.steps)} step(s) in MuJoCo**, status: {res.status} ({res.reason}); "
+    return (f"**Each step walked in MuJoCo** (from its lift-off to its touchdown): {len(res.steps)} step(s), "
+            f"{outcome(res)}; "
             f"{res.real_time_factor:.2g}x real time\n\n{head}\n" + "\n".join(rows))
 
 
@@ -152,7 +162,7 @@ class WalkPanel:
             self.stop = gui.add_button("Cancel", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.marker = gui.add_html("", visible=False)  # the walk below is an older design's
-            self.info = gui.add_markdown("no walk yet")
+            self.info = panels.MessageLine(gui, "sq-walk-message", "no walk yet")
             self.table = gui.add_markdown("")
             pd = plots.empty_plot(("step", "step length [cm]", "single support [s]"))
             self.chart = panels.add_chart(gui, pd, title="per step (dashed: the gait's nominal)",
@@ -168,23 +178,23 @@ class WalkPanel:
 
     def start_walk(self) -> bool:
         if self.walkable is not None:
-            self.info.content = f"walk refused: {self.walkable}"
+            self.info.show(f"walk refused: {self.walkable}", "error")
             return False
         good = self.studio.good
         if good is None or self.studio.stale:
-            self.info.content = "walk refused: the current design has no computed gait"
+            self.info.show("walk refused: the current design has no computed gait", "error")
             return False
         steps, eps = int(self.steps.value), float(self.perturbation.value)
         kind = CONTROLLER_KINDS[self.controller.value]
         in_mujoco = self.engine.value == ENGINES[1]
         noise, delay = float(self.noise.value), bool(self.delay.value)
         if in_mujoco and eps > 0:
-            self.info.content = ("walk refused: the start perturbation applies to the own model only; set it to 0 "
-                                 "for MuJoCo (its perturbations: sensor noise and delay)")
+            self.info.show("walk refused: the start perturbation applies to the own model only; set it to 0 "
+                           "for MuJoCo (its perturbations: sensor noise and delay)", "error")
             return False
         if not in_mujoco and (noise > 0 or delay):
-            self.info.content = ("walk refused: sensor noise and delay apply to MuJoCo only; choose that engine or "
-                                 "set them off")
+            self.info.show("walk refused: sensor noise and delay apply to MuJoCo only; choose that engine or "
+                           "set them off", "error")
             return False
         robot = self.studio.robot
         offset = np.r_[0.0, np.full(robot.n - 1, eps)] if eps > 0 else None  # signed in the job
@@ -265,9 +275,9 @@ class WalkPanel:
         hint = ""
         if res.status != "ok" and plan.hybrid is not None:
             hint = " To compare, walk the same start with the per-segment controller."
-        self.info.content = (f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
-                             f"({res.summary}); play it in the Play tab, Show: walk.{hint}\n\n"
-                             f"{controller_summary(plan)}")
+        self.info.show(f"walked {len(res.steps)} step(s) in {self.track.duration:.2f} s of motion "
+                       f"({outcome(res)}); play it in the Play tab, Show: walk.{hint}\n\n"
+                       f"{controller_summary(plan)}", "ok" if res.status == "ok" else "error")
         self.table.content = steps_markdown(res)
         pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(
             ("step", "step length [cm]", "single support [s]"))  # never the last walk's steps
@@ -279,9 +289,10 @@ class WalkPanel:
         self.result, self.mujoco_result = None, res
         self.track = measured_track(self.studio.robot.params, np.asarray(res.t, float), points,
                                     np.asarray(res.F_hind, float), np.asarray(res.F_front, float))
-        self.info.content = (f"walked {len(res.steps)} step(s) in MuJoCo in {self.track.duration:.2f} s of motion "
-                             f"({res.status}: {res.reason}); play it in the Play tab, Show: walk (the arrow: "
-                             f"MuJoCo's contact force at the feet's centre of pressure).\n\n{controller_summary(plan)}")
+        self.info.show(f"walked {len(res.steps)} step(s) in MuJoCo in {self.track.duration:.2f} s of motion "
+                       f"({outcome(res)}); play it in the Play tab, Show: walk (the arrow: "
+                       f"MuJoCo's contact force at the feet's centre of pressure).\n\n{controller_summary(plan)}",
+                       "ok" if res.status == "ok" else "error")
         self.table.content = mujoco_steps_markdown(res)
         rows = mujoco_step_rows(res, plan)
         panels.set_chart(self.chart, plots.walk_steps(rows) if rows else plots.empty_plot(
@@ -290,7 +301,7 @@ class WalkPanel:
     def _on_error(self, message: str) -> None:
         self.progress.visible = False
         self.stop.disabled = True
-        self.info.content = f"walk diagnosis: {message}"
+        self.info.show(f"walk diagnosis: {message}", "error")
 
     def close(self) -> None:
         self.task.close()

@@ -374,7 +374,7 @@ def test_walk_in_mujoco_plays_with_its_measured_forces(fresh):
     res = wp.mujoco_result
     assert res is not None and wp.result is None, wp.info.content
     assert "in MuJoCo" in wp.info.content and res.status in wp.info.content and res.reason in wp.info.content
-    assert "step(s) in MuJoCo**" in wp.table.content and "| missed landings |" in wp.table.content
+    assert "Each step walked in MuJoCo**" in wp.table.content and "| missed landings |" in wp.table.content
     rows = [line for line in wp.table.content.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert len(rows) == len(res.steps)
     for line, s in zip(rows, res.steps):
@@ -487,3 +487,14 @@ def test_the_robustness_check_cancels_and_reports_errors_without_a_traceback(fre
     assert ip.start_check() and ip.task.wait(TIMEOUT)
     assert ip.info.content == "check diagnosis: n: expected a whole number >= 1, found 0"
     assert "Traceback" not in ip.info.content
+
+
+def test_a_failed_walk_says_where_with_steps_counted_from_1_like_its_table():
+    from types import SimpleNamespace
+
+    from semiquad.status import Where
+    from studio.walk_panel import outcome
+
+    res = SimpleNamespace(status="fell", reason="the stance foot lifted", where=Where(1.25, 0, "C1"))
+    assert outcome(res).startswith("fell in ") and "step 1" in outcome(res) and "step 0" not in outcome(res)
+    assert outcome(SimpleNamespace(status="ok", reason="2 steps walked", where=Where())) == "ok: 2 steps walked"

@@ -329,7 +329,7 @@ def test_upload_of_another_structure_rebuilds_the_sliders(fresh, shipped):
     assert res.ok, res.message
     assert fresh.wait_idle(TIMEOUT)
     # the load's line stays readable in front of the recomputed result's
-    assert fresh.status[0].startswith("loaded C1 alone from c1.json; period ")
+    assert fresh.status[0].startswith("loaded C1 alone from c1.json; gait period ")
     fresh.edit("C1.phip.0", 0.32)
     assert fresh.wait_idle(TIMEOUT) and fresh.status[0].startswith("gait period ")  # said once only
     keys = set(fresh.all_inputs())

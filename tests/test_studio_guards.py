@@ -105,7 +105,9 @@ def test_numbers_outside_the_slider_are_refused(studio, raw):
     before, rev = studio.state.design, studio.state.revision
     h.value = raw  # a number box typed past the slider's range
     assert studio.state.design == before and studio.state.revision == rev
-    assert studio.status[1] == "error" and "expected a value in" in studio.status[0] and key in studio.status[0]
+    said = studio.tune_message  # the Tune tab's message; the status line keeps the design's state
+    assert said.kind == "error" and key in said.content, said.content
+    assert "expected a value in" in said.content or "expected a finite number" in said.content, said.content
     assert h.value == pytest.approx(before.value(key))  # the control shows the design again
 
 

@@ -61,16 +61,19 @@ def to_world(p: NDArray[np.float64]) -> NDArray[np.float64]:
 VIEW_DIRECTION = (0.06, -1.0, 0.26)
 VIEW_DISTANCE = 1.4
 MIN_EXTENT = 0.3  # [m] a smaller robot is framed as this size
+#: the view's centre ahead of the robot's, per metre of its extent: the page's canvas is centred
+#: under the docked control panel, so the robot is drawn left of it, in the gap between the panels
+VIEW_SHIFT = 0.25
 
 
 def camera_view(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Initial camera (position, look_at) in the world [m] framing sagittal points (k, 2) [m], e.g. the
-    robot's joints at the gait's start: it looks at their bounding box's centre from
-    :data:`VIEW_DIRECTION`, :data:`VIEW_DISTANCE` times the box's larger side away."""
+    robot's joints at the gait's start: it looks from :data:`VIEW_DIRECTION`, :data:`VIEW_DISTANCE`
+    times the box's larger side away, at a point :data:`VIEW_SHIFT` of it ahead of the box's centre."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     lo, hi = p.min(axis=0), p.max(axis=0)
     extent = max(float(np.max(hi - lo)), MIN_EXTENT)
-    look = to_world(0.5 * (lo + hi))
+    look = to_world(0.5 * (lo + hi)) + (VIEW_SHIFT * extent, 0.0, 0.0)
     d = np.asarray(VIEW_DIRECTION, dtype=float)
     return look + VIEW_DISTANCE * extent * d / np.linalg.norm(d), look
 

@@ -115,8 +115,7 @@ class Studio(ResultPublishing):
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
         self.scene = RobotScene.build(self.server, robot.params.l)
-        self.server.initial_camera.position = (0.3, -1.0, 0.38)
-        self.server.initial_camera.look_at = (0.24, 0.0, 0.12)
+        self._frame_camera(design)
         self._build_gui(design)
         self._submit(design, self.state.revision)
         if previous is not None and previous.design != design:
@@ -265,6 +264,8 @@ class Studio(ResultPublishing):
         recording_tab = tabs.add_tab("Recording", viser.Icon.WAVE_SINE)
         walk_tab = tabs.add_tab("Walk", viser.Icon.WALK)
         self.structure = StructureButtons(self, self._tune_tab)  # outside the rebuilt slider folders
+        with self._tune_tab:  # the tab's refusals (a number out of range, not a number), above the sliders
+            self.tune_message = panels.MessageLine(gui, "sq-tune-message")
         self.gui_design = panels.build_design_controls(gui, self._tune_tab, design, self._on_edit)
         self.structure.update(design)
         with ctrl_tab:
@@ -307,10 +308,12 @@ class Studio(ResultPublishing):
             if handle is not None and hasattr(handle, "min"):
                 value = panels.slider_to_design(key, value, float(handle.min), float(handle.max))
             r = self.state.edit(key, value)
-        except DesignError as e:
-            self._set_status(f"edit refused: {e}", "error")
+        except DesignError as e:  # the Tune tab's message; the status line keeps the design's state
+            self.tune_message.show(f"edit refused: {e}", "error")
             self._sync_controls(self.state.design)
             return
+        if self.tune_message.content:
+            self.tune_message.show("", "info")  # an accepted edit: the last refusal no longer applies
         if r is not None:
             self._apply(r, sync=key.endswith(".until"))
 
@@ -391,6 +394,16 @@ class Studio(ResultPublishing):
         yes.on_click(lambda e: close(e, True))
         no.on_click(lambda e: close(e, False))
         self.gui_status.restore_folder = (folder, yes, no)
+
+    def _frame_camera(self, design: Design) -> None:
+        """The initial view framed from the robot's size: its joints at the gait's start."""
+        from studio.scene import camera_view
+        gait = design.to_gait()
+        seg = gait.segments[0]
+        start = float(seg.start_theta or 0.0)  # a gait's first segment has its start (Gait checks it)
+        position, look_at = camera_view(self.robot.joint_positions(gait.sets[seg.set].q(start)))
+        self.server.initial_camera.position = tuple(position)
+        self.server.initial_camera.look_at = tuple(look_at)
 
     def _robot_file_label(self) -> str | None:
         """The robot as a downloaded gait names it, from wherever it is saved: a shipped robot by its

@@ -22,6 +22,7 @@ from studio import chart_wire, plot_extras, plots
 from studio.design import Design, DesignError
 
 ANGLE_STEP = 1e-3  # [rad]
+JOINT_ROOM = 0.25  # [rad] a joint slider's least room on either side of its starting value
 EditCallback = Callable[[str, Any], None]
 
 
@@ -88,7 +89,11 @@ def slider_spec(key: str, value: float) -> tuple[str, float, float, float]:
         return f"{field_} [rad]", value - 0.3, value + 0.3, ANGLE_STEP
     j = int(idx) + 2
     label = f"{'phi0' if field_ == 'phi0' else 'phip'} q{j} [rad]"
-    return label, max(-math.pi, value - 1.0), min(math.pi, value + 1.0), ANGLE_STEP
+    # 1 rad either side, within +-pi (where a joint folds onto its link) unless that leaves the value
+    # less than JOINT_ROOM from an end (a starter's folded knee at pi: the slider starts movable both ways)
+    lo = min(max(-math.pi, value - 1.0), value - JOINT_ROOM)
+    hi = max(min(math.pi, value + 1.0), value + JOINT_ROOM)
+    return label, lo, hi, ANGLE_STEP
 
 
 def round_range(lo: float, hi: float, step: float) -> tuple[float, float]:
@@ -174,8 +179,33 @@ def status_html(message: str, kind: str, *, element_id: str = "sq-status") -> st
     """The status line: kind 'ok' (green), 'busy' (grey), 'error' (red, results stale), 'info'."""
     color = {"ok": "#1b7f2a", "busy": "#666", "error": "#b00020", "info": "#1f4f99"}.get(kind, "#333")
     text = html.escape(message).replace("\n", "<br>")
+    # the right padding keeps the last word clear of the panel's overlaid scrollbar; long words wrap
     return (f'<div id="{element_id}" data-kind="{kind}" style="font-size:0.85em;color:{color};'
-            f'padding:2px 4px;white-space:normal">{text}</div>')
+            f'padding:2px 14px 2px 4px;white-space:normal;overflow-wrap:anywhere">{text}</div>')
+
+
+class MessageLine:
+    """A tab's message line: one message at a time, each replacing the last, in the status line's
+    colours (:func:`status_html`: errors red). ``content`` is the message's text; assigning it shows
+    an 'info' message."""
+
+    def __init__(self, gui: viser.GuiApi, element_id: str, text: str = ""):
+        self.element_id = element_id
+        self.kind = "info"
+        self._text = text
+        self.handle = gui.add_html(status_html(text, "info", element_id=element_id))
+
+    @property
+    def content(self) -> str:
+        return self._text
+
+    @content.setter
+    def content(self, text: str) -> None:
+        self.show(text, "info")
+
+    def show(self, text: str, kind: str) -> None:
+        self._text, self.kind = text, kind
+        chart_wire.set_plain(self.handle, "content", status_html(text, kind, element_id=self.element_id))
 
 
 def build_history(gui: viser.GuiApi) -> HistoryPanel:

@@ -31,6 +31,11 @@ threads cost more than they save.
 
 The weights: :data:`DEFAULT_WEIGHTS` for one rocking orbit, :data:`WALK_WEIGHTS` for the walk's half
 orbits (:func:`transverse_weights` builds Q and R from either).
+
+One module because it is one problem with one entry point: the weights, eq. (64), the result and
+the three methods share their checks and diagnostics (python-control keeps ``care(method=...)`` in
+one ``mateqn.py`` for the same reason); the Hamiltonian flows they propagate are in
+:mod:`semiquad.control.riccati_flow`.
 """
 
 from __future__ import annotations

@@ -110,7 +110,7 @@ class Studio(ResultPublishing):
         from studio.scene import RobotScene
         off = "controller disabled for this session"
         self._controller_reason = controller.unavailable_reason() if with_controller else off
-        guard_gui_updates(self.server, lambda msg: self._set_status(msg, "error"))
+        guard_gui_updates(self.server, self._on_guard_refused)
         self.page = PageHooks(self.server, MAX_UPLOAD, on_refused=lambda msg: self.files.show(msg, "error"))
         self.server.gui.configure_theme(control_width="large", show_share_button=False,
                                         titlebar_content=None, brand_color=(70, 110, 160))
@@ -290,6 +290,16 @@ class Studio(ResultPublishing):
         note = reason or "controller: computing after each edit (background)"
         self.gui_ctrl.info.content = note
         self.gui_plots.controller_note.content = note
+
+    def _on_guard_refused(self, message: str, handle: Any) -> None:
+        """A value the page sent that no control allows: the Tune tab's message line for a design
+        input (the status line keeps the design's state), the status line for any other control."""
+        tune = getattr(self, "tune_message", None)
+        design = getattr(self, "gui_design", None)
+        if tune is not None and design is not None and any(h is handle for h in design.inputs.values()):
+            tune.show(message, "error")
+        else:
+            self._set_status(message, "error")
 
     def all_inputs(self) -> dict[str, Any]:
         """Every design input handle by key (sliders, dropdowns)."""

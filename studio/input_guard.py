@@ -82,8 +82,9 @@ def refusal(current: Any, new: Any, options: tuple[str, ...] | None = None,
     return None
 
 
-def guard_gui_updates(server: viser.ViserServer, on_refused: Callable[[str], None]) -> None:
-    """Check every GUI value a page sends before viser applies it (module docstring)."""
+def guard_gui_updates(server: viser.ViserServer, on_refused: Callable[[str, Any], None]) -> None:
+    """Check every GUI value a page sends before viser applies it (module docstring); a refusal is
+    ``on_refused(message, handle)``, so that the message goes where the control is."""
     gui = server.gui
     iface = gui._websock_interface
     original = gui._handle_gui_updates
@@ -105,7 +106,7 @@ def guard_gui_updates(server: viser.ViserServer, on_refused: Callable[[str], Non
                 why = refusal(state.value, message.updates["value"], tuple(options) if options else None, bounds)
             if why is not None:
                 label = getattr(props, "hint", None) or getattr(props, "label", None) or "a control"
-                on_refused(f"edit refused: {label}: {why}")
+                on_refused(f"edit refused: {label}: {why}", handle)
                 # the page shows what it sent: put the control back to the value it still has
                 iface.queue_message(_messages.GuiUpdateMessage(message.uuid, {"value": state.value}))
                 return

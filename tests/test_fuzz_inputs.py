@@ -561,9 +561,11 @@ def test_fuzzed_gui_updates_are_refused(studio):
                 pool = [v for v in pool if not isinstance(v, bool)] + ["1.0"]
             updates = {"value": copy.deepcopy(pool[int(rng.integers(len(pool)))])}
         studio.status = ("", "")
+        studio.tune_message.show("", "info")
         _deliver(studio, _messages.GuiUpdateMessage(state.uuid, updates))
         same = (state.value, list(state.update_cb), state.props, state.removed, state.sync_cb) == snapshot
-        ok = same and "edit refused" in studio.status[0]
+        said = studio.tune_message.content if studio.tune_message.kind == "error" else studio.status[0]
+        ok = same and "edit refused" in said
         refused += ok
         if not ok:
             print("not refused:", state.props, updates, studio.status)

@@ -87,6 +87,13 @@ def _send(studio: Studio, handle, value) -> None:
             runner.join(30)
 
 
+def _refusal(studio) -> str:
+    """The refusal a person sees: the Tune tab's red message line for a design input (the status line
+    keeps the design's state), the status line for any other control."""
+    said = studio.tune_message
+    return said.content if said.kind == "error" else (studio.status[0] if studio.status[1] == "error" else "")
+
+
 @pytest.mark.parametrize("raw", ["abc", None, [1, 2], True, float("nan"), float("inf")])
 def test_values_of_the_wrong_kind_are_refused_before_viser_casts_them(studio, raw):
     key = "C1.theta0"
@@ -94,7 +101,8 @@ def test_values_of_the_wrong_kind_are_refused_before_viser_casts_them(studio, ra
     before, rev = studio.state.design, studio.state.revision
     _send(studio, h, raw)  # no exception escapes viser's handler
     assert studio.state.design == before and studio.state.revision == rev
-    assert studio.status[1] == "error" and "edit refused" in studio.status[0] and key in studio.status[0]
+    assert "edit refused" in _refusal(studio) and key in _refusal(studio)
+    assert not studio.status[0].startswith("edit refused")  # the status line keeps the design's state
     assert h.value == pytest.approx(before.value(key))
 
 
@@ -115,7 +123,7 @@ def test_dropdown_takes_only_its_options(studio):
     d = studio.all_inputs()["seg0.until"]
     before = studio.state.design
     _send(studio, d, "sideways")
-    assert studio.state.design == before and "expected one of" in studio.status[0]
+    assert studio.state.design == before and "expected one of" in _refusal(studio)
 
 
 def test_a_good_slider_value_still_edits(studio):
@@ -212,7 +220,7 @@ def test_only_the_value_is_updated_from_a_page(studio, updates):
     callbacks, props = list(state.update_cb), state.props
     _send_updates(studio, state.uuid, dict(updates))
     assert state.update_cb == callbacks and state.props is props and not state.removed
-    assert "expected an update of the value only" in studio.status[0]
+    assert "expected an update of the value only" in _refusal(studio)
     old = studio.state.design.value(key)
     h.value = old + 0.001  # the control still edits
     assert studio.state.design.value(key) == pytest.approx(old + 0.001)

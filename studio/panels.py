@@ -328,6 +328,15 @@ def axes(x_title: str, y_title: str) -> tuple[uplot.Axis, uplot.Axis]:
             {"label": y_title, "labelSize": 18, "labelFont": font, "font": font, "size": 52})
 
 
+def two_axes(x_title: str, left: str, right: str, right_scale: str) -> tuple[uplot.Axis, ...]:
+    """uPlot axes with titles: x, a left y axis on scale 'y' and a right one on ``right_scale``."""
+    font = "11px sans-serif"
+    return (axes(x_title, left)[0],
+            {"scale": "y", "label": left, "size": 56, "labelSize": 18, "labelFont": font, "font": font},
+            {"scale": right_scale, "side": 1, "label": right, "size": 52, "grid": {"show": False}, "labelSize": 18,
+             "labelFont": font, "font": font})
+
+
 def assign(handle: Any, **props: Any) -> None:
     """Set a handle's properties that differ from what it holds (reading one costs ~0.5 us, assigning
     even an equal value ~12 us through viser's cast)."""

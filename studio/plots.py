@@ -365,20 +365,33 @@ def recording_vs_reduced(t: NDArray[np.float64], q: NDArray[np.float64],
 
 
 def walk_steps(steps: list[dict]) -> PlotData:
-    """Per step of a walk: step length [cm] and single-support time [s], each with its nominal value
-    from the gait (dashed), against the step number."""
+    """Per step of a walk: step length [cm] on the left axis (scale 'y') and single-support time [s]
+    on the right (scale 'T'), one unit per axis, each with its nominal value from the gait (dashed)
+    inside its axis's range, against the step number."""
     k = np.arange(1, len(steps) + 1, dtype=float)
 
     def col(key: str, f: float = 1.0) -> NDArray[np.float64]:
         return np.array([f * r[key] for r in steps], float)
 
-    data = (k, col("step_length", 100.0), col("nominal_step_length", 100.0), col("single_support_time"),
-            col("nominal_single_support_time"))
+    L, Ln = col("step_length", 100.0), col("nominal_step_length", 100.0)
+    T, Tn = col("single_support_time"), col("nominal_single_support_time")
+    if not steps:  # a placeholder of two empty points (uPlot draws no lines)
+        k, L, Ln, T, Tn = np.array([1.0, 2.0]), *(np.full(2, np.nan) for _ in range(4))
+
+    def span(*a: NDArray[np.float64]) -> list[float]:
+        v = np.concatenate([x[np.isfinite(x)] for x in a])
+        return nice_range(float(v.min()), float(v.max())) if len(v) else [0.0, 1.0]
+
+    data = (k, L, Ln, T, Tn)
     series: tuple[uplot.Series, ...] = (
         {"label": "step"},
-        {"label": "step length [cm]", "stroke": PALETTE[0], "width": 2, "points": {"show": True}},
-        {"label": "nominal [cm]", "stroke": PALETTE[0], "width": 1, "dash": (5, 4)},
-        {"label": "single support [s]", "stroke": PALETTE[1], "width": 2, "points": {"show": True}},
-        {"label": "nominal [s]", "stroke": PALETTE[1], "width": 1, "dash": (5, 4)},
+        {"label": "step length [cm]", "stroke": PALETTE[0], "width": 2, "points": {"show": True}, "scale": "y"},
+        {"label": "nominal [cm]", "stroke": PALETTE[0], "width": 1, "dash": (5, 4), "scale": "y"},
+        {"label": "single support [s] (right axis)", "stroke": PALETTE[1], "width": 2, "points": {"show": True},
+         "scale": "T"},
+        {"label": "nominal [s]", "stroke": PALETTE[1], "width": 1, "dash": (5, 4), "scale": "T"},
     )
-    return PlotData(data, series)
+    scales: dict[str, uplot.Scale] = {
+        "x": {"time": False, "auto": False, "range": [0.5, max(1.5, len(steps) + 0.5)]},
+        "y": {"auto": False, "range": span(L, Ln)}, "T": {"auto": False, "range": span(T, Tn)}}
+    return PlotData(data, series, scales)

@@ -164,9 +164,10 @@ class WalkPanel:
             self.marker = gui.add_html("", visible=False)  # the walk below is an older design's
             self.info = panels.MessageLine(gui, "sq-walk-message", "no walk yet")
             self.table = gui.add_markdown("")
-            pd = plots.empty_plot(("step", "step length [cm]", "single support [s]"))
-            self.chart = panels.add_chart(gui, pd, title="per step (dashed: the gait's nominal)",
-                                          axis_titles=("step", "length [cm], time [s]"), aspect=1.6)
+            pd = plots.walk_steps([])
+            self.chart = gui.add_uplot(pd.data, pd.series, title="per step (dashed: the gait's nominal)",
+                                       aspect=1.6, legend=panels.LEGEND, scales=pd.scales, padding=panels.PADDING,
+                                       axes=panels.two_axes("step", "step length [cm]", "single support [s]", "T"))
             self.chart.visible = False  # no empty chart before the first walk
             self.ideal = IdealPanel(studio, gui)  # the same gait on mismatched robots, perfect tracking
         self.task = BackgroundTask("walk", on_progress=self._on_progress, on_done=self._on_done,
@@ -279,9 +280,7 @@ class WalkPanel:
                        f"({outcome(res)}); play it in the Play tab, Show: walk.{hint}\n\n"
                        f"{controller_summary(plan)}", "ok" if res.status == "ok" else "error")
         self.table.content = steps_markdown(res)
-        pd = plots.walk_steps(res.table()) if res.steps else plots.empty_plot(
-            ("step", "step length [cm]", "single support [s]"))  # never the last walk's steps
-        panels.set_chart(self.chart, pd)
+        panels.set_chart(self.chart, plots.walk_steps(res.table()))  # none: never the last walk's steps
 
     def _show_mujoco(self, res: Any, plan: walk.WalkPlan) -> None:
         """A MuJoCo walk on the tab and as the Play tab's walk (called inside the server's atomic block)."""
@@ -295,8 +294,7 @@ class WalkPanel:
                        "ok" if res.status == "ok" else "error")
         self.table.content = mujoco_steps_markdown(res)
         rows = mujoco_step_rows(res, plan)
-        panels.set_chart(self.chart, plots.walk_steps(rows) if rows else plots.empty_plot(
-            ("step", "step length [cm]", "single support [s]")))
+        panels.set_chart(self.chart, plots.walk_steps(rows))
 
     def _on_error(self, message: str) -> None:
         self.progress.visible = False

@@ -174,3 +174,25 @@ def test_numbers_that_round_to_zero_print_without_a_sign():
     from studio.panels import signed
 
     assert signed(-0.04, 1) == "0.0" and signed(-0.06, 1) == "-0.1" and signed(2.25, 1) == "2.2"
+
+
+def test_the_walk_chart_has_one_unit_per_axis_and_the_nominals_inside_them():
+    """Step length [cm] on the left axis, single-support time [s] on the right: each series on its
+    unit's scale, each scale's range holding the measured and the nominal values (the nominal line is
+    drawn, not on the frame), and no walk: two empty points, never the last walk's steps."""
+    import numpy as np
+
+    from studio import plots
+
+    rows = [{"step_length": 0.0762 + 1e-4 * i, "nominal_step_length": 0.07646,
+             "single_support_time": 2.6 + 0.1 * i, "nominal_single_support_time": 2.39} for i in range(3)]
+    pd = plots.walk_steps(rows)
+    scale = {s["label"]: s.get("scale") for s in pd.series[1:]}
+    assert scale == {"step length [cm]": "y", "nominal [cm]": "y", "single support [s] (right axis)": "T",
+                     "nominal [s]": "T"}
+    lo, hi = pd.scales["y"]["range"]
+    assert lo < 7.62 and 7.646 < hi and hi - lo < 1.0  # cm, tight around the lengths
+    lo, hi = pd.scales["T"]["range"]
+    assert lo <= 2.39 and 2.8 <= hi
+    empty = plots.walk_steps([])
+    assert empty.series == pd.series and np.all(np.isnan(np.concatenate(empty.data[1:])))

@@ -69,7 +69,7 @@ from semiquad.walk.double_support.lead_in_tracker import LeadIn
 from semiquad.walk.driver import run_walk
 from semiquad.walk.plan import WalkPlan
 from semiquad.walk.plant import Impact, Landing, PhaseEnd, Segment, StepContext
-from semiquad.walk.records import StepStats, WalkResult
+from semiquad.walk.records import StepStats, Trace, WalkResult
 from semiquad.walk.stance import joint_torques, stance_floats
 
 log = logging.getLogger(__name__)
@@ -129,7 +129,7 @@ class MujocoWalkPlant:
         self.phase = "SS"
         self.lifted = False
         self.lead: LeadIn | None = None
-        self.rows: dict[str, list] = {k: [] for k in ("t", "X", "dX", "u", "Fh", "Ff", "ph")}
+        self.trace = Trace()
         self.stats = StepStats(plant.tau_max, F_ON, plan.mu)
 
     # --- the plant's clock and state -------------------------------------------------------------
@@ -176,10 +176,7 @@ class MujocoWalkPlant:
         self.stats.add_margins(now.F_hind, now.F_front, self.stance if self.phase == "SS" else None)
         if self.i % self.every == 0:
             X, dX = pl.state()
-            r = self.rows
-            for k, v in (("t", t), ("X", X), ("dX", dX), ("u", u), ("Fh", now.F_hind), ("Ff", now.F_front),
-                         ("ph", label)):
-                r[k].append(v)
+            self.trace.add_row(t, X, dX, u, now.F_hind, now.F_front, label)
         self.i += 1
         self._pending = None
         if self.i % 100 == 0 and cancelled(cancel):
@@ -315,11 +312,7 @@ class MujocoWalkPlant:
                     reached=self.miss is not None and self.miss.reach is not None, lead_in=self.lead_time)
 
     def arrays(self) -> dict[str, NDArray]:
-        r = self.rows
-        return dict(t=np.array(r["t"], float), X=np.array(r["X"], float).reshape(-1, 7),
-                    dX=np.array(r["dX"], float).reshape(-1, 7), u=np.array(r["u"], float).reshape(-1, 4),
-                    F_hind=np.array(r["Fh"], float).reshape(-1, 2), F_front=np.array(r["Ff"], float).reshape(-1, 2),
-                    phase=np.array(r["ph"], dtype=str))
+        return self.trace.arrays()
 
 
 def walk_mujoco(

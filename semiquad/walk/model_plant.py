@@ -95,8 +95,7 @@ class ModelPlant:
         r = ss.run(self.X, self.dX, self.t, until=until, nominal_duration=phase.nominal_duration,
                    sample_dt=self.sample_dt, held=phase.held)
         self.trace.add(r.t, r.Xs, r.dXs, r.u, r.F_hind, r.F_front, phase.label)
-        self.stats.add_batch(r.F_hind, r.F_front, r.u, stance=step.stance)
-        self.stats.stance_margin = min(self.stats.stance_margin, r.stance_margin)
+        self.stats.add_batch(r.F_hind, r.F_front, r.u, stance=step.stance)  # its margins are r.stance_margin's
         self.X, self.dX, self.t = r.X, r.dX, float(r.t[-1])
         if r.end not in ENDS_OK or (until == "switch" and r.end != "switch"):
             return PhaseEnd(failure_status(r.end), r.end, self.t, r.end)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,7 +125,6 @@ class WalkState:
     warm: dict[int, NDArray[np.float64]]
     cancel: threading.Event | None = None
     touchdowns: list[NDArray[np.float64]] = field(default_factory=list)
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def step_phases(plan: WalkPlan, gait_step: int, *, lift_held: bool, single: bool = True) -> list[Phase]:

@@ -240,11 +240,29 @@ class StepStats:
 
 
 class Trace:
-    """The time series of a walk as it grows, phase by phase (the arrays of :class:`WalkResult`)."""
+    """The time series of a walk as it grows (the arrays of :class:`WalkResult`): phase by phase
+    (:meth:`add`, a plant that integrates a phase at once) or sample by sample (:meth:`add_row`, a
+    sampled plant's control loop: it only keeps references, converted once in :meth:`arrays`)."""
 
     def __init__(self, ndof: int = 7, nu: int = 4):
         self.nd, self.nu = ndof, nu
         self.parts: dict[str, list] = {k: [] for k in ("t", "X", "dX", "u", "Fh", "Ff", "ph")}
+        self.rows: dict[str, list] = {k: [] for k in self.parts}
+
+    def add_row(self, t: float, X: NDArray[np.float64], dX: NDArray[np.float64], u: NDArray[np.float64],
+                F_hind: NDArray[np.float64], F_front: NDArray[np.float64], label: str) -> None:
+        """One sample: t [s], X, dX (7,), u (4,), F_hind, F_front (2,), the phase's label."""
+        r = self.rows
+        for k, v in (("t", t), ("X", X), ("dX", dX), ("u", u), ("Fh", F_hind), ("Ff", F_front), ("ph", label)):
+            r[k].append(v)
+
+    def _flush_rows(self) -> None:
+        r = self.rows
+        if r["t"]:
+            self.add(np.array(r["t"], float), np.array(r["X"], float), np.array(r["dX"], float),
+                     np.array(r["u"], float), np.array(r["Fh"], float), np.array(r["Ff"], float),
+                     np.array(r["ph"], dtype=str))
+            self.rows = {k: [] for k in self.parts}
 
     def add(self, t: NDArray[np.float64], X: NDArray[np.float64], dX: NDArray[np.float64],
             u: NDArray[np.float64], F_hind: NDArray[np.float64], F_front: NDArray[np.float64],
@@ -261,6 +279,7 @@ class Trace:
 
     def arrays(self) -> dict[str, NDArray]:
         """t, X, dX, u, F_hind, F_front, phase (keyword arguments of :class:`WalkResult`)."""
+        self._flush_rows()
         p = self.parts
         if not p["t"]:
             z = np.zeros

@@ -16,7 +16,7 @@ noise, the feet's contact forces), optionally one sample late. Per phase:
   (``switch_on='turning'``, the default). ``switch_on='phase'`` waits for the model's projected phase
   to reach T/2 (the moving Poincare section of :mod:`semiquad.walk.single_support`), which after a
   double support can read T/2 already at the start on the 15 mrad C1 orbit: the segment is skipped,
-  and the walk ends 'skipped' (:data:`semiquad.walk.driver.SKIP_FRACTION`).
+  and the walk ends 'skipped' (:data:`semiquad.walk.phases.SKIP_FRACTION`).
 * touchdown: in the step's last segment, the swing foot's measured normal force exceeds :data:`F_ON`
   after it has been below :data:`F_OFF` (lift-off seen) in this step: the phase switches from the
   contacts, not the clock. The gait lands at the end of its last segment; a swing foot that brushes

@@ -26,7 +26,6 @@ from semiquad.status import Status, Where
 from semiquad.walk.phases import (
     DoubleSupportPhase,
     ImpactPhase,
-    SegmentPhase,
     StepContext,
     TouchdownPhase,
     WalkState,
@@ -37,10 +36,6 @@ from semiquad.walk.plant import Plant
 from semiquad.walk.records import StepRecord, WalkResult
 
 log = logging.getLogger(__name__)
-
-# a segment that ends at a constraint switch after less than this share of its designed duration was
-# skipped: its end surface was already behind the state it started from, so the step did not run its design
-SKIP_FRACTION = 0.05
 
 
 def run_walk(
@@ -106,12 +101,6 @@ def run_walk(
                 planning += step.planning_wall
             if isinstance(phase, DoubleSupportPhase) and end.completed:
                 records.append(_record(plan, plant, step))
-            if isinstance(phase, SegmentPhase) and end.status == "ok" and not phase.segment.last:
-                ran, designed = step.segment_times()[-1], phase.segment.nominal_duration
-                if ran < SKIP_FRACTION * designed:
-                    end = end._replace(status="skipped", reason=(
-                        f"segment {phase.label} ran {ran:.3f} s of its designed {designed:.3f} s: "
-                        "its end surface was already behind the state it started from"))
             if end.status != "ok":
                 status, reason = end.status, end.reason
                 where = Where(end.t, n, phase.label)

@@ -54,6 +54,11 @@ def plan_double_support(
     return DoubleSupportPlan(fr.plan, goal_nom, next_step)
 
 
+# a segment that ends at a constraint switch after less than this share of its designed duration was
+# skipped: its end surface was already behind the state it started from
+SKIP_FRACTION = 0.05
+
+
 @dataclass(frozen=True)
 class SegmentPhase:
     """One designed single-support segment (:class:`~semiquad.walk.plant.Segment`)."""
@@ -65,8 +70,17 @@ class SegmentPhase:
         return self.segment.label
 
     def run(self, plant: Plant, step: StepContext, walk: WalkState) -> PhaseEnd:
+        """The plant runs the segment; one that ends at a constraint switch after less than
+        :data:`SKIP_FRACTION` of its designed duration ends 'skipped' (the step did not run its design)."""
         end = plant.single_support(self.segment, step, walk.cancel)
         step.segment_ends.append(end)
+        seg = self.segment
+        if end.status == "ok" and not seg.last:
+            ran = step.segment_times()[-1]
+            if ran < SKIP_FRACTION * seg.nominal_duration:
+                end = end._replace(status="skipped", reason=(
+                    f"segment {seg.label} ran {ran:.3f} s of its designed {seg.nominal_duration:.3f} s: "
+                    "its end surface was already behind the state it started from"))
         return end
 
 
